@@ -173,7 +173,8 @@ AnalyticTube BentTube(const std::vector<Vec3>& corners, double bend_radius_m, do
     // Arc tangent to both legs: it starts bend_radius * tan(turn / 2) before the corner.
     const double back = bend_radius_m * std::tan(turn / 2);
     const Vec3 start = corners[i] - back * in;
-    const Vec3 normal_dir = (out - in).normalized();  // towards the arc's centre
+    // Towards the arc's centre: perpendicular to the incoming leg, in the plane of the turn.
+    const Vec3 normal_dir = (out - out.dot(in) * in).normalized();
     const Vec3 centre = start + bend_radius_m * normal_dir;
     const int steps = std::max(1, static_cast<int>(std::ceil(turn / step_rad)));
     const Vec3 r0 = start - centre;
