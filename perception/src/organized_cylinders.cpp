@@ -197,11 +197,44 @@ std::vector<OrganizedCylinder> FitRegionCylinders(const OrganizedGrid& grid,
         piece_begin = k;
       }
     }
+    // Ends that run off the tube into a bend: seen from the sensor, the top of a bent tube
+    // stays within distance_m of a straight cylinder for ~7 mm of sideways drift, so the
+    // inliers reach further than the axis is right. Each cell's own axis point p - r n lies on
+    // the true centreline; bins of end_bin_m at either end whose median axis point is off the
+    // fitted axis by more than end_offset_m are trimmed (their cells stay for later fits).
+    if (params.end_offset_m > 0 && best_end > best_begin) {
+      auto offset = [&](std::size_t idx) {
+        const int k = along[idx].second;
+        const Vec3 w = pts[k].cast<double>() - r * nrm[k].cast<double>() - best.c;
+        return (w - w.dot(best.d) * best.d).norm();
+      };
+      auto bin_median = [&](std::size_t from, std::size_t to) {
+        std::vector<double> o;
+        o.reserve(to - from);
+        for (std::size_t idx = from; idx < to; ++idx) o.push_back(offset(idx));
+        std::nth_element(o.begin(), o.begin() + o.size() / 2, o.end());
+        return o[o.size() / 2];
+      };
+      while (best_end > best_begin) {  // from the start
+        std::size_t to = best_begin;
+        while (to < best_end && along[to].first < along[best_begin].first + params.end_bin_m) ++to;
+        if (bin_median(best_begin, to) <= params.end_offset_m) break;
+        best_begin = to;
+      }
+      while (best_end > best_begin) {  // from the end
+        std::size_t from = best_end;
+        while (from > best_begin && along[from - 1].first > along[best_end - 1].first - params.end_bin_m) {
+          --from;
+        }
+        if (bin_median(from, best_end) <= params.end_offset_m) break;
+        best_end = from;
+      }
+    }
     std::vector<int> piece;
     piece.reserve(best_end - best_begin);
     for (std::size_t k = best_begin; k < best_end; ++k) piece.push_back(along[k].second);
-    const double t_min = along.empty() ? 0.0 : along[best_begin].first;
-    const double t_max = along.empty() ? 0.0 : along[best_end - 1].first;
+    const double t_min = best_end > best_begin ? along[best_begin].first : 0.0;
+    const double t_max = best_end > best_begin ? along[best_end - 1].first : 0.0;
 
     // Arc spanned by the piece's normals around the axis (5 % to 95 % quantile of their angle
     // about the mean radial direction): a tube shows up to 180°, a plane (a bin wall a

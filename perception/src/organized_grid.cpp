@@ -54,6 +54,29 @@ PinholeProjection FitGridProjection(const OrganizedGrid& g) {
 
 }  // namespace
 
+namespace {
+
+// Stride for stride_px = 0: the focal length and the median depth of a coarse grid give the
+// pixel spacing at the depth where most of the scene is.
+int AutoStride(const Cloud& cloud, const OrganizedGridParams& params) {
+  constexpr int kProbeStride = 8;
+  OrganizedGridParams probe = params;
+  probe.stride_px = kProbeStride;
+  const OrganizedGrid coarse = BuildGrid(cloud, probe);
+  if (!coarse.projection.fitted) return 1;  // not a pinhole image: the caller falls back
+  std::vector<float> z;
+  z.reserve(coarse.finite_cells);
+  for (const Vec3f& p : coarse.points) {
+    if (p.allFinite()) z.push_back(p.z());
+  }
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  const double focal_px = coarse.projection.fx * kProbeStride;  // full-image pixels
+  const double stride = params.target_spacing_m * focal_px / z[z.size() / 2];
+  return std::clamp(static_cast<int>(std::lround(stride)), 1, 64);
+}
+
+}  // namespace
+
 OrganizedGrid BuildGrid(const Cloud& cloud, const OrganizedGridParams& params) {
   params.Validate();
   if (!cloud.IsOrganized()) {
@@ -61,14 +84,15 @@ OrganizedGrid BuildGrid(const Cloud& cloud, const OrganizedGridParams& params) {
                      " x " + std::to_string(cloud.height) + " for " +
                      std::to_string(cloud.size()) + " points)");
   }
+  const int stride = params.stride_px > 0 ? params.stride_px : AutoStride(cloud, params);
   OrganizedGrid g;
-  g.stride_px = params.stride_px;
+  g.stride_px = stride;
   // The cell's pixel is the centre of its stride x stride block.
-  g.offset_px = params.stride_px / 2;
+  g.offset_px = stride / 2;
   g.image_width = cloud.width;
   g.image_height = cloud.height;
-  g.width = (cloud.width - g.offset_px + params.stride_px - 1) / params.stride_px;
-  g.height = (cloud.height - g.offset_px + params.stride_px - 1) / params.stride_px;
+  g.width = (cloud.width - g.offset_px + stride - 1) / stride;
+  g.height = (cloud.height - g.offset_px + stride - 1) / stride;
   const std::size_t n = static_cast<std::size_t>(g.width) * g.height;
   g.points.assign(n, Vec3f::Constant(kNaN));
   g.normals.assign(n, Vec3f::Constant(kNaN));

@@ -114,7 +114,8 @@ double Deg(double rad) { return std::round(rad * kDegPerRad * 1e9) / 1e9; }
 }  // namespace
 
 void OrganizedGridParams::Validate() const {
-  Positive("grid.stride_px", stride_px);
+  NonNegative("grid.stride_px", stride_px);
+  Positive("grid.target_spacing_m", target_spacing_m);
   Positive("grid.min_depth_m", min_depth_m);
   if (!(max_depth_m > min_depth_m)) {
     Fail("grid.max_depth_m", Num(max_depth_m), "must be > grid.min_depth_m = " + Num(min_depth_m));
@@ -168,9 +169,22 @@ void OrganizedFitParams::Validate() const {
     Fail("fitting.clear_extension_m", Num(clear_extension_m), "must be finite and >= 0");
   }
   NonNegative("fitting.refine_iterations", refine_iterations);
+  if (!(std::isfinite(end_offset_m) && end_offset_m >= 0)) {
+    Fail("fitting.end_offset_m", Num(end_offset_m), "must be finite and >= 0");
+  }
+  Positive("fitting.end_bin_m", end_bin_m);
 }
 
-void OrganizedJoiningParams::Validate() const { paper.Validate(); }
+void OrganizedJoiningParams::Validate() const {
+  paper.Validate();
+  if (!(std::isfinite(bridge_max_gap_m) && bridge_max_gap_m >= 0)) {
+    Fail("joining.bridge_max_gap_m", Num(bridge_max_gap_m), "must be finite and >= 0");
+  }
+  if (!(std::isfinite(bridge_min_gap_m) && bridge_min_gap_m >= 0)) {
+    Fail("joining.bridge_min_gap_m", Num(bridge_min_gap_m), "must be finite and >= 0");
+  }
+  Positive("joining.bridge_piece_m", bridge_piece_m);
+}
 
 void OrganizedPointParams::Validate() const {
   Positive("points.distance_m", distance_m);
@@ -215,6 +229,7 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
   if (const Json* j = r.Find("grid")) {
     Reader g(*j, source_name, "/grid");
     g.Read("stride_px", p.grid.stride_px);
+    g.Read("target_spacing_m", p.grid.target_spacing_m);
     g.Read("min_depth_m", p.grid.min_depth_m);
     g.Read("max_depth_m", p.grid.max_depth_m);
     g.Read("normal_half_window", p.grid.normal_half_window);
@@ -258,6 +273,8 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Read("clear_radius_m", p.fitting.clear_radius_m);
     g.Read("clear_extension_m", p.fitting.clear_extension_m);
     g.Read("refine_iterations", p.fitting.refine_iterations);
+    g.Read("end_offset_m", p.fitting.end_offset_m);
+    g.Read("end_bin_m", p.fitting.end_bin_m);
     g.RejectUnknown();
   }
   if (const Json* j = r.Find("joining")) {
@@ -270,6 +287,9 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Read("visibility", p.joining.paper.visibility);
     g.Read("visibility_radius_m", p.joining.paper.visibility_radius_m);
     g.Read("missing_pixels_cover", p.joining.missing_pixels_cover);
+    g.Read("bridge_max_gap_m", p.joining.bridge_max_gap_m);
+    g.Read("bridge_min_gap_m", p.joining.bridge_min_gap_m);
+    g.Read("bridge_piece_m", p.joining.bridge_piece_m);
     g.RejectUnknown();
   }
   if (const Json* j = r.Find("points")) {
@@ -306,6 +326,7 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
   j["seed"] = p.seed;
   j["threads"] = p.threads;
   j["grid"] = {{"stride_px", p.grid.stride_px},
+               {"target_spacing_m", p.grid.target_spacing_m},
                {"min_depth_m", p.grid.min_depth_m},
                {"max_depth_m", p.grid.max_depth_m},
                {"normal_half_window", p.grid.normal_half_window},
@@ -336,7 +357,9 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"min_arc_deg", Deg(p.fitting.min_arc_rad)},
                   {"clear_radius_m", p.fitting.clear_radius_m},
                   {"clear_extension_m", p.fitting.clear_extension_m},
-                  {"refine_iterations", p.fitting.refine_iterations}};
+                  {"refine_iterations", p.fitting.refine_iterations},
+                  {"end_offset_m", p.fitting.end_offset_m},
+                  {"end_bin_m", p.fitting.end_bin_m}};
   j["joining"] = {{"max_distance_m", p.joining.paper.max_distance_m},
                   {"max_angle_deg", Deg(p.joining.paper.max_angle_rad)},
                   {"angle_weight_m_per_deg", p.joining.paper.angle_weight_m_per_deg},
@@ -344,7 +367,10 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"max_tube_length_m", p.joining.paper.max_tube_length_m},
                   {"visibility", p.joining.paper.visibility},
                   {"visibility_radius_m", p.joining.paper.visibility_radius_m},
-                  {"missing_pixels_cover", p.joining.missing_pixels_cover}};
+                  {"missing_pixels_cover", p.joining.missing_pixels_cover},
+                  {"bridge_max_gap_m", p.joining.bridge_max_gap_m},
+                  {"bridge_min_gap_m", p.joining.bridge_min_gap_m},
+                  {"bridge_piece_m", p.joining.bridge_piece_m}};
   j["points"] = {{"distance_m", p.points.distance_m}, {"extension_m", p.points.extension_m}};
   j["fallback"] = Json::parse(PaperParamsToJsonText(p.fallback));
   return j.dump(2) + "\n";

@@ -133,7 +133,19 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, OrganizedDe
     tube.length_m = joined[t].length_m;
     for (std::size_t k = 0; k < joined[t].cylinders.size(); ++k) {
       const Cylinder& c = cylinders[joined[t].cylinders[k]];
-      tube.cylinders.push_back(joined[t].reversed[k] ? Reversed(c) : c);
+      const Cylinder oriented = joined[t].reversed[k] ? Reversed(c) : c;
+      if (k > 0) {
+        // The joint's gap counted in length_m as a straight line; a bridge replaces it.
+        const Cylinder& last = tube.cylinders.back();
+        const std::vector<Cylinder> bridge = BridgeGap(last, oriented, params_.joining);
+        if (!bridge.empty()) tube.length_m -= (oriented.end0 - last.end1).norm();
+        for (const Cylinder& piece : bridge) {
+          tube.length_m += piece.length_m;
+          tube.cylinders.push_back(piece);
+          ++d.bridge_pieces;
+        }
+      }
+      tube.cylinders.push_back(oriented);
     }
   }
   const auto t4 = Clock::now();

@@ -29,13 +29,13 @@ TEST(OrganizedAccuracy, OneTubeIsCorrectInEveryScene) {
   EXPECT_LT(r.max_axis_error_mm, kMaxAxisErrorMm);
   // Every input point the cylinders explain is reported: micro-recall near the visible
   // surface fraction within 3 mm of the fitted surface.
-  constexpr double kMinMicroRecall = 0.97;  // measured 0.992-0.996
+  constexpr double kMinMicroRecall = 0.97;  // measured 0.996-0.997
   EXPECT_GE(r.mean_micro_recall, kMinMicroRecall);
 }
 
 TEST(OrganizedAccuracy, FiveTubesFloors) {
   const CountResult r = RunCount("organized", 5);
-  // Measured (seeds 101/202/303): 5, 5, 5 correct; micro-recall 0.985-0.992.
+  // Measured (seeds 101/202/303): 5, 5, 5 correct; micro-recall 0.993-0.998.
   constexpr double kMinMeanCorrect = 4.6;
   constexpr double kMinMicroRecall = 0.95;
   EXPECT_GE(r.mean_correct, kMinMeanCorrect);
@@ -44,8 +44,8 @@ TEST(OrganizedAccuracy, FiveTubesFloors) {
 
 TEST(OrganizedAccuracy, TenTubesFloors) {
   const CountResult r = RunCount("organized", 10);
-  // Measured: 9, 8, 9 correct (mean 8.67; paper pipeline 7.67), no partial; micro-recall
-  // 0.975-0.979 (paper 0.86-0.93). One tube less in one scene still passes.
+  // Measured: 9, 8, 9 correct (mean 8.67; paper pipeline 7.33), no partial; micro-recall
+  // 0.982-0.989 (paper 0.85-0.94). One tube less in one scene still passes.
   constexpr double kMinMeanCorrect = 8.3;
   constexpr double kMinMeanCorrectOrPartial = 8.3;
   constexpr double kMinMicroRecall = 0.95;

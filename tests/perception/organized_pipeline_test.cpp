@@ -3,7 +3,9 @@
 // resolution with half the grid stride, so the grid spacing is the full-size one (1.24 mm).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <fstream>
 #include <sstream>
 
@@ -130,6 +132,21 @@ TEST(OrganizedGrid, FloorOnlyGivesFlatNormalsAndIsRemoved) {
   EXPECT_EQ(floor.removed_cells, grid.finite_cells);
 }
 
+TEST(OrganizedGrid, AutomaticStrideKeepsTheCellSpacing) {
+  // Half the Zivid's focal length at 0.85 m: 0.62 mm per pixel, so 2 px per 1.25 mm cell;
+  // the same camera 2 m above the floor: 1.47 mm per pixel, so every pixel.
+  AnalyticScene near = HalfZividScene(209);
+  AnalyticScene far = near;
+  far.floor_depth_m = 2.0;
+  OrganizedGridParams automatic;
+  ASSERT_EQ(automatic.stride_px, 0);
+  EXPECT_EQ(BuildGrid(RenderAnalyticCloud(near), automatic).stride_px, 2);
+  EXPECT_EQ(BuildGrid(RenderAnalyticCloud(far), automatic).stride_px, 1);
+  OrganizedGridParams fixed;
+  fixed.stride_px = 3;
+  EXPECT_EQ(BuildGrid(RenderAnalyticCloud(near), fixed).stride_px, 3);
+}
+
 TEST(OrganizedGrid, UnorganizedCloudIsRejectedByTheGrid) {
   Cloud cloud;
   cloud.points = {Vec3f(0, 0, 0.8), Vec3f(0.01f, 0, 0.8)};
@@ -214,6 +231,164 @@ TEST(OrganizedCylinders, RefineRecoversAKnownCylinder) {
   ASSERT_TRUE(RefineCylinder(pts, 20, true, 0.007, 0.015, &c, &d, &r));
   EXPECT_NEAR(r, kTubeRadius_m, kRefineTolerance_m * 10);
   EXPECT_LT(((c - c0) - (c - c0).dot(axis) * axis).norm(), kRefineTolerance_m * 10);
+}
+
+// [m] distance from p to the centreline polyline of `tube`.
+double CentrelineDistance(const AnalyticTube& tube, const Vec3& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k + 1 < tube.nodes.size(); ++k) {
+    const Vec3 a = tube.nodes[k], ab = tube.nodes[k + 1] - a;
+    const double t = std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+    best = std::min(best, (a + t * ab - p).norm());
+  }
+  return best;
+}
+
+// [m] largest centreline distance over samples every 2.5 mm of the cylinder's axis.
+double AxisDeviation(const AnalyticTube& tube, const Cylinder& c) {
+  const int n = std::max(2, static_cast<int>(std::ceil(c.length_m / 0.0025)) + 1);
+  double worst = 0;
+  for (int i = 0; i < n; ++i) {
+    const double t = static_cast<double>(i) / (n - 1);
+    worst = std::max(worst, CentrelineDistance(tube, c.end0 + t * (c.end1 - c.end0)));
+  }
+  return worst;
+}
+
+// A tube on the floor with one 90° bend of the generator's 6 cm bend radius
+// (BentTubeParams::bend_radius_m): legs of ~22 cm.
+AnalyticTube RightAngleTube(const AnalyticScene& s) {
+  return BentTube({s.AboveFloor(-0.20, -0.10, kTubeRadius_m), s.AboveFloor(0.08, -0.10, kTubeRadius_m),
+                   s.AboveFloor(0.08, 0.18, kTubeRadius_m)},
+                  0.06, kTubeRadius_m);
+}
+
+TEST(AnalyticCloud, BentTubeArcIsTangentToBothLegs) {
+  const AnalyticScene scene = HalfZividScene(210);
+  const AnalyticTube tube = RightAngleTube(scene);
+  // Tangent continuity: no turn between consecutive pieces above the arc's step (0.1 rad),
+  // 90° in all, and every arc node 6 cm from the arc's centre (corner - R (1, -1)).
+  double total = 0;
+  for (std::size_t k = 1; k + 1 < tube.nodes.size(); ++k) {
+    const Vec3 in = (tube.nodes[k] - tube.nodes[k - 1]).normalized();
+    const Vec3 out = (tube.nodes[k + 1] - tube.nodes[k]).normalized();
+    const double turn = std::atan2(in.cross(out).norm(), in.dot(out));
+    EXPECT_LE(turn, 0.1 + 1e-9);
+    total += turn;
+    const Vec3 centre = scene.AboveFloor(0.08 - 0.06, -0.10 + 0.06, kTubeRadius_m);
+    EXPECT_NEAR((tube.nodes[k] - centre).norm(), 0.06, 1e-12);
+  }
+  EXPECT_NEAR(total, kPi / 2, 1e-9);
+}
+
+// The evaluation calls a cylinder "lying on" a tube when its axis stays within half a radius
+// of the centreline (DESIGN §9); fitted ends must do better than that to leave room for the
+// bridges between them.
+constexpr double kLiesOnTolerance_m = 0.5 * kTubeRadius_m;
+
+TEST(OrganizedCylinders, EndsAreTrimmedWhereTheTubeBendsAway) {
+  AnalyticScene scene = HalfZividScene(211);
+  scene.tubes.push_back(RightAngleTube(scene));
+  const Cloud cloud = RenderAnalyticCloud(scene);
+  OrganizedParams untrimmed = HalfParams();
+  untrimmed.fitting.end_offset_m = 0;
+  OrganizedDetails with, without;
+  OrganizedPipeline(HalfParams()).Run(cloud, &with);
+  OrganizedPipeline(untrimmed).Run(cloud, &without);
+  ASSERT_FALSE(with.cylinders.empty());
+  double worst_with = 0, worst_without = 0;
+  for (const auto& c : with.cylinders) worst_with = std::max(worst_with, AxisDeviation(scene.tubes[0], c.cylinder));
+  for (const auto& c : without.cylinders) {
+    worst_without = std::max(worst_without, AxisDeviation(scene.tubes[0], c.cylinder));
+  }
+  // Trimmed: within the trimming threshold plus one bin's drift; untrimmed the legs run
+  // beyond half a radius into the bend (the reason for the stage).
+  EXPECT_LT(worst_with, HalfParams().fitting.end_offset_m + 0.002);
+  EXPECT_GT(worst_without, kLiesOnTolerance_m);
+}
+
+TEST(OrganizedPipeline, BentTubeIsOneTubeFollowingItsBend) {
+  AnalyticScene scene = HalfZividScene(212);
+  scene.tubes.push_back(RightAngleTube(scene));
+  const Cloud cloud = RenderAnalyticCloud(scene);
+  OrganizedDetails details;
+  const PerceptionResult result = OrganizedPipeline(HalfParams()).Run(cloud, &details);
+  ASSERT_EQ(result.tubes.size(), 1u) << Describe(result, details);
+  EXPECT_GT(details.bridge_pieces, 0) << Describe(result, details);
+  const AnalyticTube& truth = scene.tubes[0];
+  // Every cylinder, bridges included, lies on the tube.
+  for (const Cylinder& c : result.tubes[0].cylinders) {
+    EXPECT_LT(AxisDeviation(truth, c), kLiesOnTolerance_m) << Describe(result, details);
+  }
+  // The chain covers the centreline: samples every 5 mm within half a radius of some axis.
+  // The last 5 mm of each end are the caps' share (fitted cylinders end at the last inlier).
+  int samples = 0, covered = 0;
+  for (std::size_t k = 0; k + 1 < truth.nodes.size(); ++k) {
+    const Vec3 a = truth.nodes[k], b = truth.nodes[k + 1];
+    const int n = std::max(1, static_cast<int>((b - a).norm() / 0.005));
+    for (int i = 0; i < n; ++i) {
+      const Vec3 q = a + (b - a) * ((i + 0.5) / n);
+      if ((q - truth.nodes.front()).norm() < 0.01 || (q - truth.nodes.back()).norm() < 0.01) continue;
+      ++samples;
+      for (const Cylinder& c : result.tubes[0].cylinders) {
+        const Vec3 ab = c.end1 - c.end0;
+        const double t = std::clamp((q - c.end0).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+        if ((c.end0 + t * ab - q).norm() < kLiesOnTolerance_m) {
+          ++covered;
+          break;
+        }
+      }
+    }
+  }
+  EXPECT_GT(covered, 0.97 * samples) << covered << " of " << samples << "\n"
+                                     << Describe(result, details);
+}
+
+TEST(OrganizedBridges, GapsAreFilledAlongTheBendAndOnlyThere) {
+  OrganizedJoiningParams params;
+  auto cyl = [](const Vec3& a, const Vec3& b) {
+    Cylinder c;
+    c.end0 = a;
+    c.end1 = b;
+    c.length_m = (b - a).norm();
+    c.axis = (b - a) / c.length_m;
+    c.centre = 0.5 * (a + b);
+    c.radius_m = kTubeRadius_m;
+    c.inlier_count = 100;
+    return c;
+  };
+  // Collinear pieces 3 cm apart: a straight bridge of the gap's length.
+  const auto straight = BridgeGap(cyl({0, 0, 0}, {0.1, 0, 0}), cyl({0.13, 0, 0}, {0.3, 0, 0}), params);
+  ASSERT_FALSE(straight.empty());
+  double length = 0;
+  for (const Cylinder& c : straight) {
+    length += c.length_m;
+    EXPECT_EQ(c.inlier_count, 0);
+    EXPECT_LT(std::abs(c.end0.y()) + std::abs(c.end1.y()), 1e-12);
+  }
+  EXPECT_NEAR(length, 0.03, 1e-9);
+  EXPECT_EQ(straight.front().end0, Vec3(0.1, 0, 0));
+  EXPECT_EQ(straight.back().end1, Vec3(0.13, 0, 0));
+  // A 90° arc of 6 cm radius (centre at the origin) whose straight legs end 20° either side
+  // of its middle: the bridge follows the arc within 1 mm (the chord would be 3.6 mm off).
+  const double R = 0.06, a0 = 25.0 * kPi / 180.0, a1 = 65.0 * kPi / 180.0;
+  const Vec3 p0(R * std::cos(a0), R * std::sin(a0), 0), t0(std::sin(a0), -std::cos(a0), 0);
+  const Vec3 p1(R * std::cos(a1), R * std::sin(a1), 0), t1(std::sin(a1), -std::cos(a1), 0);
+  const auto bend = BridgeGap(cyl(p1 - 0.1 * t1, p1), cyl(p0, p0 + 0.1 * t0), params);
+  ASSERT_FALSE(bend.empty());
+  for (const Cylinder& c : bend) {
+    for (const double t : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      const Vec3 q = c.end0 + t * (c.end1 - c.end0);
+      EXPECT_LT(std::abs(q.head<2>().norm() - R), 0.001);
+      EXPECT_LE(c.length_m, params.bridge_piece_m + 1e-12);
+    }
+  }
+  // No bridge: a gap longer than bridge_max_gap_m, ends that overlap, bridges disabled.
+  EXPECT_TRUE(BridgeGap(cyl({0, 0, 0}, {0.1, 0, 0}), cyl({0.16, 0, 0}, {0.3, 0, 0}), params).empty());
+  EXPECT_TRUE(BridgeGap(cyl({0, 0, 0}, {0.1, 0, 0}), cyl({0.08, 0.01, 0}, {0.3, 0, 0}), params).empty());
+  OrganizedJoiningParams off = params;
+  off.bridge_max_gap_m = 0;
+  EXPECT_TRUE(BridgeGap(cyl({0, 0, 0}, {0.1, 0, 0}), cyl({0.13, 0, 0}, {0.3, 0, 0}), off).empty());
 }
 
 TEST(OrganizedPipeline, StraightTubeBecomesOneTubeWithAllItsPoints) {

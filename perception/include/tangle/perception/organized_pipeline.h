@@ -20,6 +20,7 @@ struct OrganizedDetails {
   std::vector<std::vector<int>> regions;  ///< grid cells
   std::vector<OrganizedCylinder> cylinders;
   JoiningStats joining;
+  int bridge_pieces = 0;  ///< inferred cylinders added by BridgeGap over all tubes
   std::vector<int> point_owner;  ///< per input point: cylinder index or -1
 };
 

@@ -8,7 +8,8 @@
 //   4. GrowRegions      region growing on the grid's 4-neighbours (normal angle, 3D step)
 //   5. FitAllCylinders  RANSAC cylinders of known radius from two cells with normals, then
 //                       Gauss-Newton least squares on the inliers
-//   6. joining          the paper's greedy joining (tube_joining.h) on a grid range image
+//   6. joining          the paper's greedy joining (tube_joining.h) on a grid range image,
+//                       then BridgeGap: short gaps of a joint filled along a smooth curve
 //   7. AssignPoints     every input pixel explained by a cylinder, for the point metrics
 #include <cstdint>
 #include <vector>
@@ -57,7 +58,8 @@ struct OrganizedGrid {
   }
 };
 
-/// Stage 1: cells kPending (a point) or kEmpty, and the camera. Throws InputError when
+/// Stage 1: cells kPending (a point) or kEmpty, and the camera. With params.stride_px = 0 the
+/// stride is round(target_spacing_m * f / median depth) from a coarse grid, in [1, 64]. Throws InputError when
 /// `cloud` is not organized or has no finite point in the depth range.
 OrganizedGrid BuildGrid(const Cloud& cloud, const OrganizedGridParams& params);
 
@@ -118,6 +120,16 @@ std::vector<OrganizedCylinder> FitAllCylinders(const OrganizedGrid& grid,
 bool RefineCylinder(const std::vector<Vec3f>& points, int iterations, bool refine_radius,
                     double radius_min_m, double radius_max_m, Vec3* centre, Vec3* axis,
                     double* radius_m);
+
+/// Stage 6b: the gap of one joint of a tube, bridged. `from` ends at the joint (its end1) and
+/// `to` starts there (its end0). When the gap |to.end0 - from.end1| is at least
+/// params.bridge_min_gap_m and at most params.bridge_max_gap_m, and both axes point into it,
+/// the gap is filled by the cubic Hermite curve tangent to both axes (tangent length = the
+/// gap), cut into the fewest straight pieces no longer than params.bridge_piece_m. Pieces are
+/// cylinders of the two radii's mean with inlier_count 0 (inferred, not fitted). Otherwise
+/// (or with bridge_max_gap_m = 0) empty.
+std::vector<Cylinder> BridgeGap(const Cylinder& from, const Cylinder& to,
+                                const OrganizedJoiningParams& params);
 
 /// Stage 7: for every finite input pixel, the cylinder (index into `cylinders`) whose surface
 /// is nearest, if within params.distance_m and inside its extent (+ extension_m); -1
