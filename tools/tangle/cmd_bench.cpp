@@ -56,7 +56,27 @@ double Median(std::vector<double> v) {
 struct BenchScene {
   GroundTruth truth;
   Cloud cloud;
+  std::uint64_t seed = 0;
 };
+
+// One row per scene, so that the failure cases behind a table's averages can be found and
+// regenerated: `tangle run <spec> --seed <seed> --pipeline <name>`.
+std::string SceneRowsToCsv(const std::vector<BenchScene>& scenes,
+                           const std::vector<SceneMetrics>& metrics) {
+  std::ostringstream csv;
+  csv << "spec,seed,tube_count,visible,correct,partial,incorrect,missed,merged,insufficient,"
+         "perceived,micro_recall,total_s\n";
+  for (std::size_t i = 0; i < metrics.size(); ++i) {
+    const SceneMetrics& m = metrics[i];
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "%.4f,%.4f", m.micro_recall, m.timing.total_s);
+    csv << m.scene_name << ',' << scenes[i].seed << ',' << m.true_tube_count << ','
+        << m.visible_tube_count << ',' << m.correct_count << ',' << m.partial_count << ','
+        << m.incorrect_count << ',' << m.missed_count << ',' << m.merged_count << ','
+        << m.insufficient_count << ',' << m.perceived_tube_count << ',' << buf << '\n';
+  }
+  return csv.str();
+}
 
 /// Runs `pipeline` `repeats` times on the scene; metrics from the first run (the pipelines
 /// are deterministic), each phase time the median over the repeats.
@@ -140,7 +160,7 @@ void RunLeaoBench(const BenchOptions& o) {
       SensorSpec sensor = loaded;
       sensor.T_world_camera = LookAt(placement.position_m, placement.look_at_m, placement.up_hint);
       GeneratedScene g = RenderTruth(truth, sensor, SubSeed(o.seed, kSeedNoise));
-      scenes.push_back({std::move(g.truth), CloudFromCapture(g.capture)});
+      scenes.push_back({std::move(g.truth), CloudFromCapture(g.capture), o.seed});
       set_of.push_back(set);
     }
     for (const auto& name : names) {
@@ -221,7 +241,7 @@ void RunBench(const BenchOptions& o) {
       SceneSpec spec = base;
       spec.seed = o.seed * 1000003ULL + static_cast<std::uint64_t>(n) * 1000 + s;
       GeneratedScene g = GenerateScene(spec, spec_dir);
-      scenes.push_back({std::move(g.truth), CloudFromCapture(g.capture)});
+      scenes.push_back({std::move(g.truth), CloudFromCapture(g.capture), spec.seed});
     }
     std::fprintf(stderr, "bench: generated %d scenes with %d tubes\n", o.scenes, n);
   }
@@ -240,6 +260,7 @@ void RunBench(const BenchOptions& o) {
   std::vector<std::vector<TubeCountRow>> all_rows;
   for (std::size_t p = 0; p < pipelines.size(); ++p) {
     std::vector<SceneMetrics> metrics;
+    metrics.reserve(scenes.size());
     for (std::size_t i = 0; i < scenes.size(); ++i) {
       metrics.push_back(RunScene(*pipelines[p], scenes[i], o.repeats));
     }
@@ -252,6 +273,8 @@ void RunBench(const BenchOptions& o) {
        << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/false);
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + ".csv"),
                     AggregateToCsv(rows));
+    WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
+                    SceneRowsToCsv(scenes, metrics));
   }
   if (pipelines.size() > 1) {
     md << "\n## Time ratio (median total time, " << names[0] << " / other)\n\n| tubes |";
@@ -271,7 +294,7 @@ void RunBench(const BenchOptions& o) {
   }
   const std::string text = md.str();
   WriteFileAtomic(std::filesystem::path(o.out) / "bench.md", text);
-  std::printf("%s\nwrote %s/bench.md and bench_<pipeline>.csv\n", text.c_str(), o.out.c_str());
+  std::printf("%s\nwrote %s/bench.md, bench_<pipeline>.csv and bench_<pipeline>_scenes.csv\n", text.c_str(), o.out.c_str());
 }
 
 }  // namespace
