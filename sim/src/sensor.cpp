@@ -147,140 +147,296 @@ FrameSetup MakeFrameSetup(const SensorSpec& sensor) {
   return f;
 }
 
-// Tubes are rendered exactly as the union of capsules of the physics model (DESIGN §4), with
-// triangle speed: each segment's capsule is enclosed in a shell mesh (a 12-sided prism
-// circumscribing the cylinder, reaching past both nodes far enough to contain the capsule's
-// end balls, with flat caps).
-// Embree finds shell triangles; a filter on them intersects the ray with the capsule itself in
-// double precision, rejects the candidate if the ray misses the capsule or enters it behind
-// the best capsule entry found so far, and otherwise commits the capsule's entry distance as
-// the ray's tfar. Every capsule entered before the committed distance has its shell entered
-// before it too, so traversal ends with the exact first entry into the union of all capsules
-// of all tubes. The bin is a separate scene without filters; the nearer of the two hits wins.
-// Measured here (10 tubes, 1920 x 1200, camera rays only): Embree round linear curves, which
-// are exact capsules too, took 220 ms of CPU per frame, plain shell meshes 35 ms. 12 sides
-// (shell 0.44 mm outside r = 12.5 mm) beat 8, 16 and 24 on the 30-tube bench by 5-20 %.
-constexpr int kShellSides = 12;
-constexpr int kTrianglesPerSegment = 4 * kShellSides - 4;  // 2n sides + 2 fans of n - 2
+// Tubes are rendered exactly as the union of capsules of the physics model (DESIGN §4): each
+// segment's capsule is one primitive of an Embree user geometry (one geometry per tube), with
+// its bounding box for the BVH and a callback that intersects the ray with the capsule itself
+// in double precision. The bin is a triangle mesh in the same scene. A camera ray keeps, per
+// lane, the nearest capsule entry found so far (best_t); the committed tfar is that entry
+// rounded up to float, so traversal visits every box that could still hold a nearer entry and
+// ends with the exact first entry into the union of all capsules and the bin.
+// Measured here (sensor_bench, 30 tubes, 1920 x 1200, projector pass and noise, 1 thread,
+// CPU per frame): 0.33 s, where triangle shells (a 12-sided prism around each capsule whose
+// hits an exact-capsule filter checked) took 0.55 s, most of it in the filter calls; Embree's
+// round linear curves, exact capsules too, were 6 x slower than the shells.
 // Shadow rays run from the surface point (t = 0) to the projector centre (t = 1).
 constexpr double kShadowRayEnd = 1.0;
+// Box padding: Embree's float box tests must never cull a capsule the double test would hit.
+constexpr double kBoxPadding_m = 1e-6;
 
 struct Capsule {
   Vec3 a, b;
   Vec3 w;             // unit axis a -> b
   double length = 0;  // |b - a|
-  Vec3 centre;        // bounding ball: centre and radius
-  double bound = 0;
-  double shell_extension_a = 0;  // how far the shell reaches beyond a and b along the axis
-  double shell_extension_b = 0;
 };
 
-struct TubeShell {
+struct TubeCapsules {
   double radius_m = 0.0;
-  std::vector<Capsule> segments;  // world frame
+  std::vector<Capsule> segments;  // world frame; primitive id = segment index
 };
 
-// Smallest t >= t_min at which o + t d lies in capsule c of radius r; +inf if none.
-// `inside_check` handles an origin already inside (shadow rays start on surfaces; camera
-// rays never start inside).
-double CapsuleEntry(const Vec3& o, const Vec3& d, double t_min, const Capsule& c, double r,
-                    bool inside_check) {
-  const double r2 = r * r;
+// One capsule entry of a camera ray (visibility pass).
+struct TubeEntry {
+  unsigned lane, tube, segment;
+  double t;
+  // By tube first, so that the projector rays of one packet mostly test one tube.
+  bool operator<(const TubeEntry& o) const {
+    if (tube != o.tube) return tube < o.tube;
+    if (lane != o.lane) return lane < o.lane;
+    if (t != o.t) return t < o.t;
+    return segment < o.segment;  // the same tie rule as CapsuleIntersect
+  }
+};
+
+// The rays of one packet in double precision, for the capsule callbacks (indexed by ray id).
+// All rays of a packet share their origin: camera rays start at the camera centre, and a
+// shadow ray is tested as the segment from the projector centre to the ray's start point (the
+// same segment, so the same answer). So a callback computes the origin's terms once per
+// capsule, not once per ray, and the per-ray part is a short branch-free loop.
+struct TubeContext {
+  RTCIntersectContext base;  // first member: Embree hands the callbacks a pointer to it
+  Vec3 origin;
+  // Camera rays: direction (z = 1 in the camera frame). Shadow rays: start point - origin.
+  alignas(64) double dir_x[kLanes];
+  alignas(64) double dir_y[kLanes];
+  alignas(64) double dir_z[kLanes];
+  // Camera rays: the nearest capsule entry so far; a bin hit (geometry bin_geometry, a
+  // plain triangle mesh) lowers only the ray's tfar.
+  double best_t[kLanes];
+  unsigned bin_geometry = RTC_INVALID_GEOMETRY_ID;
+  // Shadow rays: the capsule the ray starts on. A ray leaving a convex capsule towards a
+  // projector its surface faces cannot enter it again, so it is not tested.
+  unsigned start_geometry[kLanes];
+  unsigned start_segment[kLanes];
+  // Shadow rays of the visibility pass: only this tube may occlude (none: every geometry).
+  unsigned only_geometry[kLanes];
+  // Camera rays of the visibility pass: when set, every capsule entry along the ray is
+  // recorded here and nothing is committed, so traversal runs the whole ray.
+  std::vector<TubeEntry>* entries = nullptr;
+};
+
+// The terms of capsule c that depend only on the shared origin o.
+struct OriginTerms {
+  Vec3 o_perp;            // o - a without its part along w
+  double ow = 0;          // (o - a) . w
+  double c_cylinder = 0;  // |o_perp|^2 - r^2: <= 0 inside the infinite cylinder
+  Vec3 oc[2];             // o - a, o - b
+  double c_ball[2] = {0, 0};
+};
+
+OriginTerms MakeOriginTerms(const Vec3& o, const Capsule& c, double r) {
+  OriginTerms ot;
   const Vec3 oa = o - c.a;
-  if (inside_check) {
-    const Vec3 p = oa + t_min * d;
-    const double s = std::clamp(p.dot(c.w), 0.0, c.length);
-    if ((p - s * c.w).squaredNorm() <= r2) return t_min;
-  }
-  const double dw = d.dot(c.w), ow = oa.dot(c.w);
-  const Vec3 d_perp = d - dw * c.w, o_perp = oa - ow * c.w;
-  const double A = d_perp.squaredNorm();
-  const double B = o_perp.dot(d_perp), C = o_perp.squaredNorm() - r2;
-  const double disc = B * B - A * C;
-  if (disc < 0.0) return std::numeric_limits<double>::infinity();  // misses the balls too
-  // The capsule is convex, so the ray enters it once: on the lateral surface when the infinite
-  // cylinder's entry lies between the nodes, else on the ball at that side (the end discs
-  // lie inside the balls), or not at all.
-  const Vec3* ball = nullptr;
-  if (A > 0.0) {
-    const double t = (-B - std::sqrt(disc)) / A;
-    const double s = ow + t * dw;
-    if (s >= 0.0 && s <= c.length) {
-      return t >= t_min ? t : std::numeric_limits<double>::infinity();
+  ot.ow = oa.dot(c.w);
+  ot.o_perp = oa - ot.ow * c.w;
+  ot.c_cylinder = ot.o_perp.squaredNorm() - r * r;
+  ot.oc[0] = oa;
+  ot.oc[1] = o - c.b;
+  for (int e = 0; e < 2; ++e) ot.c_ball[e] = ot.oc[e].squaredNorm() - r * r;
+  return ot;
+}
+
+// Per-ray terms of o + t d against the infinite cylinder around the capsule's axis:
+// |perp(o + t d)|^2 - r^2 = A t^2 + 2 B t + C. disc = B^2 - A C < 0: the ray misses the
+// capsule (its balls lie inside that cylinder).
+struct CylinderTerms {
+  alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];
+  alignas(64) double dw[kLanes], a[kLanes], b[kLanes], disc[kLanes];
+
+  void Compute(const TubeContext& context, const unsigned* ids, unsigned n, const Capsule& c,
+               const OriginTerms& ot) {
+    for (unsigned i = 0; i < n; ++i) {
+      dx[i] = context.dir_x[ids[i]];
+      dy[i] = context.dir_y[ids[i]];
+      dz[i] = context.dir_z[ids[i]];
     }
-    ball = s < 0.0 ? &c.a : &c.b;
+    const double wx = c.w.x(), wy = c.w.y(), wz = c.w.z();
+    const double px = ot.o_perp.x(), py = ot.o_perp.y(), pz = ot.o_perp.z();
+    const double cc = ot.c_cylinder;
+    for (unsigned i = 0; i < n; ++i) {
+      const double d_w = dx[i] * wx + dy[i] * wy + dz[i] * wz;
+      const double qx = dx[i] - d_w * wx, qy = dy[i] - d_w * wy, qz = dz[i] - d_w * wz;
+      const double aa = qx * qx + qy * qy + qz * qz;
+      const double bb = px * dx[i] + py * dy[i] + pz * dz[i];  // o_perp . d = o_perp . d_perp
+      dw[i] = d_w;
+      a[i] = aa;
+      b[i] = bb;
+      disc[i] = bb * bb - aa * cc;
+    }
   }
-  double best = std::numeric_limits<double>::infinity();
-  const double A2 = d.squaredNorm();
-  for (const Vec3* centre : {&c.a, &c.b}) {
-    if (ball && centre != ball) continue;
-    const Vec3 oc = o - *centre;
-    const double Bs = oc.dot(d), Cs = oc.squaredNorm() - r2;
-    const double ds = Bs * Bs - A2 * Cs;
+  Vec3 Dir(unsigned i) const { return {dx[i], dy[i], dz[i]}; }
+};
+
+// Smaller root of A t^2 + 2 B t + C (disc = B^2 - A C >= 0), without cancellation.
+inline double SmallerRoot(double A, double B, double C, double disc) {
+  const double sq = std::sqrt(disc);
+  return B < 0.0 ? C / (sq - B) : (-B - sq) / A;
+}
+
+// Smallest t >= 0 at which o + t d enters capsule c (o outside it); +inf if none. The capsule
+// is convex, so the ray enters it once: on the lateral surface when the infinite cylinder's
+// entry lies between the nodes, else on the ball at that side (the end discs lie inside the
+// balls), or not at all.
+double CapsuleEntry(const CylinderTerms& ct, unsigned i, const Capsule& c, const OriginTerms& ot) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  int ball = -1;  // both
+  if (ct.a[i] > 0.0) {
+    const double t = SmallerRoot(ct.a[i], ct.b[i], ot.c_cylinder, ct.disc[i]);
+    const double s = ot.ow + t * ct.dw[i];
+    if (s >= 0.0 && s <= c.length) return t >= 0.0 ? t : kInf;
+    ball = s < 0.0 ? 0 : 1;
+  }
+  const Vec3 d = ct.Dir(i);
+  const double dd = d.squaredNorm();
+  double best = kInf;
+  for (int e = 0; e < 2; ++e) {
+    if (ball >= 0 && e != ball) continue;
+    const double bs = ot.oc[e].dot(d);
+    const double ds = bs * bs - dd * ot.c_ball[e];
     if (ds < 0.0) continue;
-    const double t = (-Bs - std::sqrt(ds)) / A2;
-    if (t >= t_min) best = std::min(best, t);
+    const double t = SmallerRoot(dd, bs, ot.c_ball[e], ds);
+    if (t >= 0.0) best = std::min(best, t);
   }
   return best;
 }
 
-// Intersection context of a camera packet: the best capsule entry per lane (ray id = lane).
-struct ShellContext {
-  RTCIntersectContext base;  // first member: Embree hands the filter a pointer to it
-  double best_t[kLanes];
-};
+// Whether the segment o + t d, t in [0, 1], meets capsule c (touching counts).
+bool SegmentMeetsCapsule(const CylinderTerms& ct, unsigned i, const Capsule& c,
+                         const OriginTerms& ot) {
+  // The part inside both the infinite cylinder and the slab between the nodes.
+  double lo = 0.0, hi = 1.0;
+  const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
+  if (A > 0.0) {
+    const double sq = std::sqrt(ct.disc[i]);
+    const double q = B < 0.0 ? sq - B : -B - sq;  // roots C / q and q / A, no cancellation
+    double t0 = ot.c_cylinder / q, t1 = q / A;
+    if (t0 > t1) std::swap(t0, t1);
+    lo = std::max(lo, t0);
+    hi = std::min(hi, t1);
+  } else if (ot.c_cylinder > 0.0) {
+    hi = -1.0;  // parallel to the axis, outside the cylinder
+  }
+  if (dw != 0.0) {
+    double s0 = -ot.ow / dw, s1 = (c.length - ot.ow) / dw;
+    if (s0 > s1) std::swap(s0, s1);
+    lo = std::max(lo, s0);
+    hi = std::min(hi, s1);
+  } else if (ot.ow < 0.0 || ot.ow > c.length) {
+    hi = -1.0;
+  }
+  if (lo <= hi) return true;
+  const Vec3 d = ct.Dir(i);
+  const double dd = d.squaredNorm();
+  for (int e = 0; e < 2; ++e) {
+    const double bs = ot.oc[e].dot(d);
+    const double ds = bs * bs - dd * ot.c_ball[e];
+    if (ds < 0.0) continue;
+    const double sq = std::sqrt(ds);
+    if ((-bs - sq) <= dd && (-bs + sq) >= 0.0) return true;  // [t0, t1] meets [0, 1]
+  }
+  return false;
+}
 
-// Intersection filter of the shell meshes (see above).
-void ShellIntersectFilter(const RTCFilterFunctionNArguments* args) {
-  const auto* shell = static_cast<const TubeShell*>(args->geometryUserPtr);
-  auto* context = reinterpret_cast<ShellContext*>(args->context);
+// The smallest float >= t, for t >= 0 finite (the next float up is the next bit pattern).
+inline float FloatAtLeast(double t) {
+  float f = static_cast<float>(t);
+  if (f < t) {
+    std::uint32_t bits;
+    std::memcpy(&bits, &f, sizeof(bits));
+    ++bits;
+    std::memcpy(&f, &bits, sizeof(bits));
+  }
+  return f;
+}
+
+void CapsuleBounds(const RTCBoundsFunctionArguments* args) {
+  const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
+  const Capsule& c = tube->segments[args->primID];
+  const Vec3 lo = c.a.cwiseMin(c.b).array() - (tube->radius_m + kBoxPadding_m);
+  const Vec3 hi = c.a.cwiseMax(c.b).array() + (tube->radius_m + kBoxPadding_m);
+  const float inf = std::numeric_limits<float>::infinity();
+  RTCBounds* b = args->bounds_o;
+  b->lower_x = std::nextafter(static_cast<float>(lo.x()), -inf);
+  b->lower_y = std::nextafter(static_cast<float>(lo.y()), -inf);
+  b->lower_z = std::nextafter(static_cast<float>(lo.z()), -inf);
+  b->upper_x = std::nextafter(static_cast<float>(hi.x()), inf);
+  b->upper_y = std::nextafter(static_cast<float>(hi.y()), inf);
+  b->upper_z = std::nextafter(static_cast<float>(hi.z()), inf);
+}
+
+void CapsuleIntersect(const RTCIntersectFunctionNArguments* args) {
+  const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
+  auto* context = reinterpret_cast<TubeContext*>(args->context);
+  const Capsule& c = tube->segments[args->primID];
   const unsigned n = args->N;
+  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
+  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
+  unsigned ids[kLanes];
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] != -1) continue;
-    const Vec3 o(RTCRayN_org_x(args->ray, n, i), RTCRayN_org_y(args->ray, n, i),
-                 RTCRayN_org_z(args->ray, n, i));
-    const Vec3 d(RTCRayN_dir_x(args->ray, n, i), RTCRayN_dir_y(args->ray, n, i),
-                 RTCRayN_dir_z(args->ray, n, i));
-    const auto segment = RTCHitN_primID(args->hit, n, i) / kTrianglesPerSegment;
-    const double t = CapsuleEntry(o, d, RTCRayN_tnear(args->ray, n, i), shell->segments[segment],
-                                  shell->radius_m, false);
-    double& best = context->best_t[RTCRayN_id(args->ray, n, i)];
-    if (t < best) {
-      best = t;
-      RTCRayN_tfar(args->ray, n, i) = static_cast<float>(t);
-    } else {
-      args->valid[i] = 0;
+    ids[i] = args->valid[i] == -1 ? RTCRayN_id(ray, n, i) : 0;  // inactive lanes: any data
+  }
+  const OriginTerms ot = MakeOriginTerms(context->origin, c, tube->radius_m);
+  CylinderTerms ct;
+  ct.Compute(*context, ids, n, c, ot);
+  for (unsigned i = 0; i < n; ++i) {
+    if (args->valid[i] != -1 || ct.disc[i] < 0.0) continue;
+    const double t = CapsuleEntry(ct, i, c, ot);
+    if (context->entries) {
+      if (t < std::numeric_limits<double>::infinity()) {
+        context->entries->push_back({ids[i], args->geomID, args->primID, t});
+      }
+      continue;
     }
+    double& best = context->best_t[ids[i]];
+    const unsigned g = RTCHitN_geomID(hit, n, i);
+    const bool capsule_hit = g != RTC_INVALID_GEOMETRY_ID && g != context->bin_geometry;
+    const double nearest = capsule_hit ? best : static_cast<double>(RTCRayN_tfar(ray, n, i));
+    // Ties (two capsules of a joint entered through their common ball) go to the lower
+    // (tube, segment), so the result does not depend on the traversal order; the bin keeps
+    // its ties.
+    if (!(t < nearest) &&
+        !(t == nearest && capsule_hit &&
+          (args->geomID < g || (args->geomID == g && args->primID < RTCHitN_primID(hit, n, i))))) {
+      continue;
+    }
+    best = t;
+    RTCRayN_tfar(ray, n, i) = FloatAtLeast(t);
+    // Only the ids: depth and normal come from the capsule itself (CastBlock).
+    RTCHitN_geomID(hit, n, i) = args->geomID;
+    RTCHitN_primID(hit, n, i) = args->primID;
+    RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
   }
 }
 
-// Occlusion filter of the shell meshes: occluded only if the ray enters the capsule between
-// its tnear and the projector.
-void ShellOccludedFilter(const RTCFilterFunctionNArguments* args) {
-  const auto* shell = static_cast<const TubeShell*>(args->geometryUserPtr);
+void CapsuleOccluded(const RTCOccludedFunctionNArguments* args) {
+  const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
+  const auto* context = reinterpret_cast<const TubeContext*>(args->context);
+  const Capsule& c = tube->segments[args->primID];
   const unsigned n = args->N;
+  unsigned ids[kLanes];
+  bool any = false;
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] != -1) continue;
-    const Vec3 o(RTCRayN_org_x(args->ray, n, i), RTCRayN_org_y(args->ray, n, i),
-                 RTCRayN_org_z(args->ray, n, i));
-    const Vec3 d(RTCRayN_dir_x(args->ray, n, i), RTCRayN_dir_y(args->ray, n, i),
-                 RTCRayN_dir_z(args->ray, n, i));
-    const auto segment = RTCHitN_primID(args->hit, n, i) / kTrianglesPerSegment;
-    if (!(CapsuleEntry(o, d, RTCRayN_tnear(args->ray, n, i), shell->segments[segment],
-                       shell->radius_m, true) <= kShadowRayEnd)) {
-      args->valid[i] = 0;
+    ids[i] = args->valid[i] == -1 ? RTCRayN_id(args->ray, n, i) : 0;
+    const unsigned only = context->only_geometry[ids[i]];
+    any |= args->valid[i] == -1 && (only == RTC_INVALID_GEOMETRY_ID || only == args->geomID);
+  }
+  if (!any) return;
+  const OriginTerms ot = MakeOriginTerms(context->origin, c, tube->radius_m);
+  CylinderTerms ct;
+  ct.Compute(*context, ids, n, c, ot);
+  for (unsigned i = 0; i < n; ++i) {
+    if (args->valid[i] != -1 || ct.disc[i] < 0.0) continue;
+    const unsigned id = ids[i];
+    if ((context->start_geometry[id] == args->geomID &&
+         context->start_segment[id] == args->primID) ||
+        (context->only_geometry[id] != RTC_INVALID_GEOMETRY_ID &&
+         context->only_geometry[id] != args->geomID)) {
+      continue;
+    }
+    if (SegmentMeetsCapsule(ct, i, c, ot)) {
+      RTCRayN_tfar(args->ray, n, i) = -std::numeric_limits<float>::infinity();
     }
   }
 }
-
-// What to cast against: the tubes (geometry id g is tube shells[g], label first_label + g)
-// and optionally the bin.
-struct SceneView {
-  RTCScene tubes = nullptr;
-  RTCScene bin = nullptr;
-  const std::vector<const TubeShell*>* shells = nullptr;
-  std::uint16_t first_label = kLabelFirstTube;
-};
 
 struct BlockResult {
   std::array<int, kLanes> pixel;  // row-major index, -1 outside the image
@@ -294,148 +450,239 @@ struct BlockResult {
   int shadow_rays = 0;
 };
 
-// Camera rays of block (bx, by), then the projector occlusion rays of their hits, against
-// `view`. Identical rays for the full scene and for a tube alone, so both agree per pixel.
-void CastBlock(const SceneView& view, const FrameSetup& f, int bx, int by, BlockResult* out) {
-  const CameraIntrinsics& in = f.intrinsics;
+// The camera rays of pixel block (bx, by) as a packet.
+struct CameraPacket {
   alignas(64) int valid[kLanes];
   alignas(64) RTCRayHit16 rh;
   std::array<Vec3, kLanes> dir_world;
-  ShellContext shell_context;
-  rtcInitIntersectContext(&shell_context.base);
-  shell_context.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  for (int lane = 0; lane < kLanes; ++lane) {
-    const int u = bx * kBlock + lane % kBlock;
-    const int v = by * kBlock + lane / kBlock;
-    const bool inside = u < in.width && v < in.height;
-    valid[lane] = inside ? -1 : 0;
-    out->pixel[lane] = inside ? v * in.width + u : -1;
-    out->state[lane] = kMiss;
-    out->depth[lane] = 0.0f;
-    out->label[lane] = kLabelNothing;
-    shell_context.best_t[lane] = std::numeric_limits<double>::infinity();
-    const Vec3 ray = f.Ray(u, v);
-    out->ray[lane] = ray.cast<float>();
-    dir_world[lane] = f.R_world_camera * ray;
-    rh.ray.org_x[lane] = static_cast<float>(f.camera_world.x());
-    rh.ray.org_y[lane] = static_cast<float>(f.camera_world.y());
-    rh.ray.org_z[lane] = static_cast<float>(f.camera_world.z());
-    rh.ray.dir_x[lane] = static_cast<float>(dir_world[lane].x());
-    rh.ray.dir_y[lane] = static_cast<float>(dir_world[lane].y());
-    rh.ray.dir_z[lane] = static_cast<float>(dir_world[lane].z());
-    rh.ray.tnear[lane] = 0.0f;
-    rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
-    rh.ray.time[lane] = 0.0f;
-    rh.ray.mask[lane] = 0xFFFFFFFFu;
-    rh.ray.id[lane] = static_cast<unsigned>(lane);
-    rh.ray.flags[lane] = 0;
-    rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
-    if (inside) ++out->primary_rays;
-  }
-  // The bin first: its hits bound the tube traversal.
-  alignas(64) RTCRayHit16 bin_hit;
-  if (view.bin) {
-    bin_hit = rh;
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    rtcIntersect16(valid, view.bin, &context, &bin_hit);
+  TubeContext context;
+
+  CameraPacket(const FrameSetup& f, int bx, int by, BlockResult* out) {
+    const CameraIntrinsics& in = f.intrinsics;
+    rtcInitIntersectContext(&context.base);
+    context.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    context.origin = f.camera_world;
     for (int lane = 0; lane < kLanes; ++lane) {
-      rh.ray.tfar[lane] = bin_hit.ray.tfar[lane];
-      if (bin_hit.hit.geomID[lane] != RTC_INVALID_GEOMETRY_ID) {
-        shell_context.best_t[lane] = bin_hit.ray.tfar[lane];  // a capsule must beat the bin
+      const int u = bx * kBlock + lane % kBlock;
+      const int v = by * kBlock + lane / kBlock;
+      const bool inside = u < in.width && v < in.height;
+      valid[lane] = inside ? -1 : 0;
+      const Vec3 ray = f.Ray(u, v);
+      if (out) {
+        out->pixel[lane] = inside ? v * in.width + u : -1;
+        out->state[lane] = kMiss;
+        out->depth[lane] = 0.0f;
+        out->label[lane] = kLabelNothing;
+        out->ray[lane] = ray.cast<float>();
+        if (inside) ++out->primary_rays;
       }
+      context.best_t[lane] = std::numeric_limits<double>::infinity();
+      dir_world[lane] = f.R_world_camera * ray;
+      context.dir_x[lane] = dir_world[lane].x();
+      context.dir_y[lane] = dir_world[lane].y();
+      context.dir_z[lane] = dir_world[lane].z();
+      rh.ray.org_x[lane] = static_cast<float>(f.camera_world.x());
+      rh.ray.org_y[lane] = static_cast<float>(f.camera_world.y());
+      rh.ray.org_z[lane] = static_cast<float>(f.camera_world.z());
+      rh.ray.dir_x[lane] = static_cast<float>(dir_world[lane].x());
+      rh.ray.dir_y[lane] = static_cast<float>(dir_world[lane].y());
+      rh.ray.dir_z[lane] = static_cast<float>(dir_world[lane].z());
+      rh.ray.tnear[lane] = 0.0f;
+      rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
+      rh.ray.time[lane] = 0.0f;
+      rh.ray.mask[lane] = 0xFFFFFFFFu;
+      rh.ray.id[lane] = static_cast<unsigned>(lane);
+      rh.ray.flags[lane] = 0;
+      rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
     }
   }
-  rtcIntersect16(valid, view.tubes, &shell_context.base, &rh);
+};
 
-  alignas(64) int shadow_valid[kLanes];
-  alignas(64) RTCRay16 shadow;
-  bool any_shadow = false;
+// Projector occlusion rays, up to one per lane.
+struct ShadowPacket {
+  alignas(64) int valid[kLanes];
+  alignas(64) RTCRay16 ray;
+  TubeContext context;
+  int count = 0;
+
+  explicit ShadowPacket(const FrameSetup& f) {
+    rtcInitIntersectContext(&context.base);
+    context.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    context.origin = f.projector_world;
+    Clear();
+  }
+  void Clear() {
+    count = 0;
+    for (int lane = 0; lane < kLanes; ++lane) {
+      valid[lane] = 0;
+      context.dir_x[lane] = context.dir_y[lane] = context.dir_z[lane] = 0.0;
+      context.start_geometry[lane] = context.start_segment[lane] = RTC_INVALID_GEOMETRY_ID;
+      context.only_geometry[lane] = RTC_INVALID_GEOMETRY_ID;
+    }
+  }
+  // From surface point p (whose capsule, if any, is start_geometry / start_segment) to the
+  // projector, starting kShadowOffset_m off the surface.
+  void Add(int lane, const FrameSetup& f, const Vec3& p, const Vec3& to_projector,
+           double distance, unsigned start_geometry, unsigned start_segment,
+           unsigned only_geometry) {
+    valid[lane] = -1;
+    ++count;
+    ray.org_x[lane] = static_cast<float>(p.x());
+    ray.org_y[lane] = static_cast<float>(p.y());
+    ray.org_z[lane] = static_cast<float>(p.z());
+    ray.dir_x[lane] = static_cast<float>(to_projector.x());
+    ray.dir_y[lane] = static_cast<float>(to_projector.y());
+    ray.dir_z[lane] = static_cast<float>(to_projector.z());
+    const double tnear = kShadowOffset_m / distance;
+    ray.tnear[lane] = static_cast<float>(tnear);
+    ray.tfar[lane] = static_cast<float>(kShadowRayEnd);
+    ray.time[lane] = 0.0f;
+    ray.mask[lane] = 0xFFFFFFFFu;
+    ray.id[lane] = static_cast<unsigned>(lane);
+    ray.flags[lane] = 0;
+    const Vec3 from_projector = p + tnear * to_projector - f.projector_world;
+    context.dir_x[lane] = from_projector.x();
+    context.dir_y[lane] = from_projector.y();
+    context.dir_z[lane] = from_projector.z();
+    context.start_geometry[lane] = start_geometry;
+    context.start_segment[lane] = start_segment;
+    context.only_geometry[lane] = only_geometry;
+  }
+  void Cast(RTCScene scene) {
+    if (count > 0) rtcOccluded16(valid, scene, &context.base, &ray);
+  }
+  bool Occluded(int lane) const { return valid[lane] && ray.tfar[lane] < 0.0f; }
+};
+
+// What the camera sees at a hit: the cosines of the camera and projector incidence, and
+// whether the point is measured before noise (kLit: needs a projector ray when shadowing is
+// on), out of range, or faces away from the projector. `n` is any normal of the surface.
+// Shared by the frame and the visibility pass, so both decide every pixel alike.
+struct Shading {
+  double cos_camera = 0.0, cos_projector = 0.0;
+  std::uint8_t state = kMiss;
+  Vec3 p, to_projector;
+  double distance = 0.0;
+};
+
+inline Shading Shade(const FrameSetup& f, const Vec3& d, double t, Vec3 n) {
+  Shading s;
+  const double inv_d = 1.0 / std::sqrt(d.squaredNorm());
+  n.normalize();
+  double cos_camera = -n.dot(d) * inv_d;
+  if (cos_camera < 0.0) {  // face the camera (triangle winding is arbitrary)
+    n = -n;
+    cos_camera = -cos_camera;
+  }
+  s.cos_camera = std::min(1.0, cos_camera);
+  s.p = f.camera_world + t * d;
+  s.to_projector = f.projector_world - s.p;
+  s.distance = s.to_projector.norm();
+  // Without projector shadowing the projector is treated as co-located with the camera.
+  s.cos_projector = f.projector_shadowing ? std::min(1.0, n.dot(s.to_projector) / s.distance)
+                                          : s.cos_camera;
+  if (t < f.min_range_m || t > f.max_range_m) {
+    s.state = kOutOfRange;
+  } else if (f.projector_shadowing && s.cos_projector <= 0.0) {
+    s.state = kShadowed;  // faces away from the projector: self-shadow
+  } else {
+    s.state = kLit;
+  }
+  return s;
+}
+
+// Normal of capsule c at surface point p (not normalized).
+Vec3 CapsuleNormal(const Capsule& c, const Vec3& p) {
+  return p - (c.a + std::clamp((p - c.a).dot(c.w), 0.0, c.length) * c.w);
+}
+
+// Camera rays of block (bx, by) against the whole scene (tubes, then the bin as geometry
+// bin_geometry), then the projector occlusion rays of their hits.
+void CastBlock(RTCScene scene, unsigned bin_geometry,
+               const std::vector<const TubeCapsules*>& tubes, const FrameSetup& f, int bx,
+               int by, BlockResult* out) {
+  CameraPacket camera(f, bx, by, out);
+  camera.context.bin_geometry = bin_geometry;
+  RTCRayHit16& rh = camera.rh;
+  rtcIntersect16(camera.valid, scene, &camera.context.base, &rh);
+
+  ShadowPacket shadow(f);
   for (int lane = 0; lane < kLanes; ++lane) {
-    shadow_valid[lane] = 0;
-    if (!valid[lane]) continue;
-    const Vec3& d = dir_world[lane];
+    if (!camera.valid[lane]) continue;
+    const unsigned g = rh.hit.geomID[lane];
+    if (g == RTC_INVALID_GEOMETRY_ID) continue;
+    const Vec3& d = camera.dir_world[lane];
     double t = 0.0;
     Vec3 n;
-    if (rh.hit.geomID[lane] != RTC_INVALID_GEOMETRY_ID) {
-      const TubeShell& shell = *(*view.shells)[rh.hit.geomID[lane]];
-      const Capsule& c = shell.segments[rh.hit.primID[lane] / kTrianglesPerSegment];
-      t = shell_context.best_t[lane];
-      const Vec3 p = f.camera_world + t * d;
-      n = p - (c.a + std::clamp((p - c.a).dot(c.w), 0.0, c.length) * c.w);
-      out->label[lane] = static_cast<std::uint16_t>(view.first_label + rh.hit.geomID[lane]);
-    } else if (view.bin && bin_hit.hit.geomID[lane] != RTC_INVALID_GEOMETRY_ID) {
-      t = bin_hit.ray.tfar[lane];
-      n = Vec3(bin_hit.hit.Ng_x[lane], bin_hit.hit.Ng_y[lane], bin_hit.hit.Ng_z[lane]);
+    unsigned start_geometry = RTC_INVALID_GEOMETRY_ID, start_segment = RTC_INVALID_GEOMETRY_ID;
+    if (g == bin_geometry) {
+      t = rh.ray.tfar[lane];
+      n = Vec3(rh.hit.Ng_x[lane], rh.hit.Ng_y[lane], rh.hit.Ng_z[lane]);
       out->label[lane] = kLabelBin;
     } else {
-      continue;
+      t = camera.context.best_t[lane];
+      start_geometry = g;
+      start_segment = rh.hit.primID[lane];
+      n = CapsuleNormal(tubes[g]->segments[start_segment], f.camera_world + t * d);
+      out->label[lane] = static_cast<std::uint16_t>(kLabelFirstTube + g);
     }
-    const double inv_d = 1.0 / std::sqrt(d.squaredNorm());
-    n.normalize();
-    double cos_camera = -n.dot(d) * inv_d;
-    if (cos_camera < 0.0) {  // face the camera (triangle winding is arbitrary)
-      n = -n;
-      cos_camera = -cos_camera;
-    }
-    cos_camera = std::min(1.0, cos_camera);
+    const Shading s = Shade(f, d, t, n);
     out->depth[lane] = static_cast<float>(t);  // the camera-frame ray has z = 1: t is depth
-    const Vec3 p = f.camera_world + t * d;
-    const Vec3 to_projector = f.projector_world - p;
-    const double distance = to_projector.norm();
-    out->cos_camera[lane] = static_cast<float>(cos_camera);
-    // Without projector shadowing the projector is treated as co-located with the camera.
-    const double cos_projector =
-        f.projector_shadowing ? std::min(1.0, n.dot(to_projector) / distance) : cos_camera;
-    out->cos_projector[lane] = static_cast<float>(cos_projector);
-    if (t < f.min_range_m || t > f.max_range_m) {
-      out->state[lane] = kOutOfRange;
-      continue;
-    }
-    if (!f.projector_shadowing) {
-      out->state[lane] = kLit;
-      continue;
-    }
-    if (cos_projector <= 0.0) {  // faces away from the projector: self-shadow
-      out->state[lane] = kShadowed;
-      continue;
-    }
-    out->state[lane] = kLit;  // until an occlusion ray says otherwise
-    shadow_valid[lane] = -1;
-    any_shadow = true;
-    shadow.org_x[lane] = static_cast<float>(p.x());
-    shadow.org_y[lane] = static_cast<float>(p.y());
-    shadow.org_z[lane] = static_cast<float>(p.z());
-    shadow.dir_x[lane] = static_cast<float>(to_projector.x());
-    shadow.dir_y[lane] = static_cast<float>(to_projector.y());
-    shadow.dir_z[lane] = static_cast<float>(to_projector.z());
-    shadow.tnear[lane] = static_cast<float>(kShadowOffset_m / distance);
-    shadow.tfar[lane] = static_cast<float>(kShadowRayEnd);
-    shadow.time[lane] = 0.0f;
-    shadow.mask[lane] = 0xFFFFFFFFu;
-    shadow.id[lane] = static_cast<unsigned>(lane);
-    shadow.flags[lane] = 0;
-    ++out->shadow_rays;
-  }
-  if (!any_shadow) return;
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  if (view.bin) {
-    rtcOccluded16(shadow_valid, view.bin, &context, &shadow);
-    for (int lane = 0; lane < kLanes; ++lane) {
-      if (shadow_valid[lane] && shadow.tfar[lane] < 0.0f) {
-        out->state[lane] = kShadowed;
-        shadow_valid[lane] = 0;
-      }
+    out->cos_camera[lane] = static_cast<float>(s.cos_camera);
+    out->cos_projector[lane] = static_cast<float>(s.cos_projector);
+    out->state[lane] = s.state;
+    if (s.state == kLit && f.projector_shadowing) {  // lit until the occlusion ray says not
+      shadow.Add(lane, f, s.p, s.to_projector, s.distance, start_geometry, start_segment,
+                 RTC_INVALID_GEOMETRY_ID);
     }
   }
-  rtcOccluded16(shadow_valid, view.tubes, &context, &shadow);
+  out->shadow_rays += shadow.count;
+  shadow.Cast(scene);
   for (int lane = 0; lane < kLanes; ++lane) {
-    if (shadow_valid[lane] && shadow.tfar[lane] < 0.0f) out->state[lane] = kShadowed;
+    if (shadow.Occluded(lane)) out->state[lane] = kShadowed;
   }
+}
+
+// Visibility pass for block (bx, by): adds to counts[k] the pixels at which tube k alone
+// would be measured (CastBlock's decisions with only tube k in the scene). One camera packet
+// records every capsule entry along each ray against `tubes_scene` (all tubes, no bin); the
+// first entry into each tube is shaded, and its projector ray may be blocked only by that
+// tube.
+void CountAloneBlock(RTCScene tubes_scene, const std::vector<const TubeCapsules*>& tubes,
+                     const FrameSetup& f, int bx, int by, std::vector<TubeEntry>* entries,
+                     std::vector<int>* counts) {
+  CameraPacket camera(f, bx, by, nullptr);
+  entries->clear();
+  camera.context.entries = entries;
+  rtcIntersect16(camera.valid, tubes_scene, &camera.context.base, &camera.rh);
+  std::sort(entries->begin(), entries->end());
+  ShadowPacket shadow(f);
+  std::array<unsigned, kLanes> tube_of_slot{};
+  auto flush = [&] {
+    shadow.Cast(tubes_scene);
+    for (int slot = 0; slot < kLanes; ++slot) {
+      if (shadow.valid[slot] && !shadow.Occluded(slot)) ++(*counts)[tube_of_slot[slot]];
+    }
+    shadow.Clear();
+  };
+  for (std::size_t i = 0; i < entries->size(); ++i) {
+    const TubeEntry& e = (*entries)[i];
+    if (i > 0 && (*entries)[i - 1].tube == e.tube && (*entries)[i - 1].lane == e.lane) continue;
+    const Vec3& d = camera.dir_world[e.lane];
+    const Vec3 n = CapsuleNormal(tubes[e.tube]->segments[e.segment], f.camera_world + e.t * d);
+    const Shading s = Shade(f, d, e.t, n);
+    if (s.state != kLit) continue;
+    if (!f.projector_shadowing) {
+      ++(*counts)[e.tube];
+      continue;
+    }
+    const int slot = shadow.count;
+    tube_of_slot[static_cast<std::size_t>(slot)] = e.tube;
+    shadow.Add(slot, f, s.p, s.to_projector, s.distance, e.tube, e.segment, e.tube);
+    if (shadow.count == kLanes) flush();
+  }
+  flush();
 }
 
 Eigen::Vector3f BoxCorner(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, int i) {
@@ -485,118 +732,33 @@ unsigned AddBinGeometry(RTCDevice device, RTCScene scene, const Bin& bin) {
   return id;
 }
 
-// The shell meshes of a tube (see TubeShell) as one Embree triangle geometry with the filter;
-// `shell` must outlive the scene.
-unsigned AddTubeShell(RTCDevice device, RTCScene scene, const TubeShell& shell) {
-  const std::size_t n = shell.segments.size();
-  constexpr int kSides = kShellSides;
-  const double r = shell.radius_m;
-  const double circumradius = r / std::cos(kPi / kSides);  // the prism contains the cylinder
-  RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
-      geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-      2 * kSides * n));
-  auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-      geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
-      kTrianglesPerSegment * n));
-  for (std::size_t s = 0; s < n; ++s) {
-    const Vec3& a = shell.segments[s].a;
-    const Vec3& b = shell.segments[s].b;
-    const Vec3& w = shell.segments[s].w;
-    const Vec3 e1 = w.unitOrthogonal();
-    const Vec3 e2 = w.cross(e1);
-    // Rings beyond each node by the extension MakeTubeShell chose. Float vertices are fine:
-    // the shell contains the capsule by circumradius - r = 0.44 mm at r = 12.5 mm radially
-    // and by kShellMargin_m at the ends, far above float rounding.
-    const Vec3 ends[2] = {a - shell.segments[s].shell_extension_a * w,
-                          b + shell.segments[s].shell_extension_b * w};
-    const unsigned base = static_cast<unsigned>(2 * kSides * s);
-    for (int e = 0; e < 2; ++e) {
-      for (int k = 0; k < kSides; ++k) {
-        const double angle = 2.0 * kPi * k / kSides;
-        const Vec3 p = ends[e] + circumradius * (std::cos(angle) * e1 + std::sin(angle) * e2);
-        float* v = vertices + 3 * (base + e * kSides + k);
-        v[0] = static_cast<float>(p.x());
-        v[1] = static_cast<float>(p.y());
-        v[2] = static_cast<float>(p.z());
-      }
-    }
-    unsigned* tri = indices + 3 * kTrianglesPerSegment * s;
-    auto emit = [&tri](unsigned i0, unsigned i1, unsigned i2) {
-      tri[0] = i0; tri[1] = i1; tri[2] = i2;
-      tri += 3;
-    };
-    for (int k = 0; k < kSides; ++k) {
-      const unsigned a0 = base + k, a1 = base + (k + 1) % kSides;
-      const unsigned b0 = a0 + kSides, b1 = a1 + kSides;
-      emit(a0, a1, b1);
-      emit(a0, b1, b0);
-    }
-    for (int k = 1; k + 1 < kSides; ++k) {
-      emit(base, base + k + 1, base + k);
-      emit(base + kSides, base + kSides + k, base + kSides + k + 1);
-    }
-  }
-  rtcSetGeometryUserData(geometry, const_cast<TubeShell*>(&shell));
-  rtcSetGeometryIntersectFilterFunction(geometry, ShellIntersectFilter);
-  rtcSetGeometryOccludedFilterFunction(geometry, ShellOccludedFilter);
+// The capsules of a tube as one Embree user geometry; `tube` must outlive the scene.
+unsigned AddTubeCapsules(RTCDevice device, RTCScene scene, const TubeCapsules& tube) {
+  RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+  rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned>(tube.segments.size()));
+  rtcSetGeometryUserData(geometry, const_cast<TubeCapsules*>(&tube));
+  rtcSetGeometryBoundsFunction(geometry, CapsuleBounds, nullptr);
+  rtcSetGeometryIntersectFunction(geometry, CapsuleIntersect);
+  rtcSetGeometryOccludedFunction(geometry, CapsuleOccluded);
   rtcCommitGeometry(geometry);
   const unsigned id = rtcAttachGeometry(scene, geometry);
   rtcReleaseGeometry(geometry);
   return id;
 }
 
-std::unique_ptr<TubeShell> MakeTubeShell(const TubeTruth& tube) {
-  auto shell = std::make_unique<TubeShell>();
-  shell->radius_m = tube.geometry.radius_m;
+std::unique_ptr<TubeCapsules> MakeTubeCapsules(const TubeTruth& tube) {
+  auto capsules = std::make_unique<TubeCapsules>();
+  capsules->radius_m = tube.geometry.radius_m;
   const std::vector<Vec3> nodes = tube.NodesWorld();
-  const auto& segments = tube.geometry.segments;
-  for (const auto& segment : segments) {
+  for (const auto& segment : tube.geometry.segments) {
     Capsule c;
     c.a = nodes[static_cast<std::size_t>(segment[0])];
     c.b = nodes[static_cast<std::size_t>(segment[1])];
     c.length = (c.b - c.a).norm();
     c.w = (c.b - c.a) / c.length;
-    c.centre = 0.5 * (c.a + c.b);
-    c.bound = 0.5 * c.length + shell->radius_m;
-    shell->segments.push_back(c);
+    capsules->segments.push_back(c);
   }
-  // Shell extension beyond a node. A free end or a branch node needs the full radius, so the
-  // prism contains the end ball. At a node joining two segments at bend angle θ (both at least
-  // 2 r long), a point of the joint ball that lies more than r sin(θ / 2) beyond the node along
-  // one segment lies less than that beyond it along the other (the worst point is along the
-  // bisector), so each prism need reach only r sin(θ / 2) past the node: both together contain
-  // the ball, which belongs to both capsules. Fewer overlapping shells, fewer filter calls.
-  constexpr double kShellMargin_m = 1e-5;
-  const double r = shell->radius_m;
-  std::vector<std::vector<int>> at_node(nodes.size());
-  for (std::size_t i = 0; i < segments.size(); ++i) {
-    for (int e = 0; e < 2; ++e) {
-      at_node[static_cast<std::size_t>(segments[i][e])].push_back(static_cast<int>(i));
-    }
-  }
-  for (std::size_t i = 0; i < segments.size(); ++i) {
-    for (int e = 0; e < 2; ++e) {
-      const auto node = static_cast<std::size_t>(segments[i][e]);
-      double extension = r;
-      if (at_node[node].size() == 2) {
-        const Capsule& mine = shell->segments[i];
-        const Capsule& other = shell->segments[static_cast<std::size_t>(
-            at_node[node][0] == static_cast<int>(i) ? at_node[node][1] : at_node[node][0])];
-        if (mine.length >= 2 * r && other.length >= 2 * r) {
-          // Directions away from the node along each segment; θ = π - their angle.
-          const Vec3 out_mine = (e == 0 ? mine.w : Vec3(-mine.w));
-          const Vec3 out_other = nodes[node] == other.a ? other.w : Vec3(-other.w);
-          const double cos_between = std::clamp(out_mine.dot(out_other), -1.0, 1.0);
-          const double bend = kPi - std::acos(cos_between);
-          extension = std::min(r, r * std::sin(0.5 * bend) + kShellMargin_m);
-        }
-      }
-      (e == 0 ? shell->segments[i].shell_extension_a : shell->segments[i].shell_extension_b) =
-          extension;
-    }
-  }
-  return shell;
+  return capsules;
 }
 
 void EmbreeErrorToException(RTCDevice device, const char* what) {
@@ -611,36 +773,6 @@ std::string Vec3Text(const Vec3& v) {
   std::ostringstream s;
   s << "(" << v.x() << ", " << v.y() << ", " << v.z() << ")";
   return s.str();
-}
-
-// Conservative pixel bounding box [u0, u1] x [v0, v1] of a tube, from the bounding boxes of
-// its node spheres (x / z is monotone in x and z for z > 0, so the box corners bound it).
-// Returns false when the whole image has to be searched (distortion, or a node behind or
-// too close to the camera).
-bool TubePixelBox(const CameraIntrinsics& in, const Pose& T_camera_world,
-                  const std::vector<Vec3>& nodes_world, double radius, int* u0, int* u1,
-                  int* v0, int* v1) {
-  if (in.HasDistortion()) return false;
-  double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
-  double y_lo = x_lo, y_hi = -x_lo;
-  for (const Vec3& node : nodes_world) {
-    const Vec3 c = T_camera_world * node;
-    const double z_near = c.z() - radius;
-    const double z_far = c.z() + radius;
-    if (z_near <= 1e-3) return false;
-    for (double z : {z_near, z_far}) {
-      x_lo = std::min(x_lo, (c.x() - radius) / z);
-      x_hi = std::max(x_hi, (c.x() + radius) / z);
-      y_lo = std::min(y_lo, (c.y() - radius) / z);
-      y_hi = std::max(y_hi, (c.y() + radius) / z);
-    }
-  }
-  const double big = 1e6;
-  *u0 = static_cast<int>(std::floor(std::clamp(in.cx + in.fx * x_lo, -big, big))) - 1;
-  *u1 = static_cast<int>(std::ceil(std::clamp(in.cx + in.fx * x_hi, -big, big))) + 1;
-  *v0 = static_cast<int>(std::floor(std::clamp(in.cy + in.fy * y_lo, -big, big))) - 1;
-  *v1 = static_cast<int>(std::ceil(std::clamp(in.cy + in.fy * y_hi, -big, big))) + 1;
-  return true;
 }
 
 }  // namespace
@@ -722,28 +854,18 @@ void ValidateSensorPose(const SensorSpec& sensor, const Bin& bin, const std::str
 
 struct SensorSimulator::Impl {
   RTCDevice device = nullptr;
-  RTCScene bin_scene = nullptr;
-  RTCScene tube_scene = nullptr;                   // geometry id k = tube k
-  std::vector<std::unique_ptr<TubeShell>> shells;  // user data of the Embree geometries
-  std::vector<const TubeShell*> shell_of_geometry;
-  std::vector<RTCScene> tube_scenes;                        // each tube alone
-  std::vector<std::vector<const TubeShell*>> alone_shells;  // per tube scene: {its shell}
-  std::vector<std::vector<Vec3>> tube_nodes_world;
+  RTCScene scene = nullptr;  // geometry id k = tube k, then the bin
+  unsigned bin_geometry = RTC_INVALID_GEOMETRY_ID;
+  std::vector<std::unique_ptr<TubeCapsules>> tubes;  // user data of the Embree geometries
+  std::vector<const TubeCapsules*> tube_of_geometry;
+  RTCScene tubes_scene = nullptr;  // the tubes without the bin (visibility pass)
   Bin bin;
   bool committed = false;
 
   ~Impl() {
-    for (RTCScene s : tube_scenes) rtcReleaseScene(s);
-    if (tube_scene) rtcReleaseScene(tube_scene);
-    if (bin_scene) rtcReleaseScene(bin_scene);
+    if (tubes_scene) rtcReleaseScene(tubes_scene);
+    if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
-  }
-
-  SceneView View() const { return {tube_scene, bin_scene, &shell_of_geometry, kLabelFirstTube}; }
-  SceneView AloneView(int k) const {
-    return {tube_scenes[static_cast<std::size_t>(k)], nullptr,
-            &alone_shells[static_cast<std::size_t>(k)],
-            static_cast<std::uint16_t>(kLabelFirstTube + k)};
   }
 };
 
@@ -757,25 +879,22 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene) : impl_(std::make_uni
   im.bin = scene.bin;
   im.device = rtcNewDevice(nullptr);
   if (!im.device) throw std::runtime_error("SensorSimulator: rtcNewDevice failed");
-  im.bin_scene = rtcNewScene(im.device);
-  rtcSetSceneFlags(im.bin_scene, RTC_SCENE_FLAG_ROBUST);
-  AddBinGeometry(im.device, im.bin_scene, scene.bin);
-  im.tube_scene = rtcNewScene(im.device);
-  rtcSetSceneBuildQuality(im.tube_scene, RTC_BUILD_QUALITY_HIGH);
+  im.scene = rtcNewScene(im.device);
+  rtcSetSceneFlags(im.scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneBuildQuality(im.scene, RTC_BUILD_QUALITY_HIGH);
+  im.tubes_scene = rtcNewScene(im.device);
+  rtcSetSceneBuildQuality(im.tubes_scene, RTC_BUILD_QUALITY_HIGH);
   for (std::size_t k = 0; k < scene.tubes.size(); ++k) {
     const TubeTruth& tube = scene.tubes[k];
     tube.geometry.Validate("tubes[" + std::to_string(k) + "]");
-    im.shells.push_back(MakeTubeShell(tube));
-    const TubeShell* shell = im.shells.back().get();
-    const unsigned id = AddTubeShell(im.device, im.tube_scene, *shell);
+    im.tubes.push_back(MakeTubeCapsules(tube));
+    const TubeCapsules* capsules = im.tubes.back().get();
+    const unsigned id = AddTubeCapsules(im.device, im.scene, *capsules);
     if (id != k) throw std::logic_error("SensorSimulator: unexpected Embree geometry id");
-    im.shell_of_geometry.push_back(shell);
-    RTCScene alone = rtcNewScene(im.device);
-    im.tube_scenes.push_back(alone);
-    AddTubeShell(im.device, alone, *shell);
-    im.alone_shells.push_back({shell});
-    im.tube_nodes_world.push_back(tube.NodesWorld());
+    im.tube_of_geometry.push_back(capsules);
+    AddTubeCapsules(im.device, im.tubes_scene, *capsules);
   }
+  im.bin_geometry = AddBinGeometry(im.device, im.scene, scene.bin);
   EmbreeErrorToException(im.device, "scene construction");
 }
 
@@ -786,16 +905,14 @@ SensorSimulator& SensorSimulator::operator=(SensorSimulator&&) noexcept = defaul
 void SensorSimulator::Commit() {
   Impl& im = *impl_;
   if (im.committed) return;
-  rtcCommitScene(im.bin_scene);
-  rtcCommitScene(im.tube_scene);
-  // Tube scenes are tiny (tens of capsules); build them one after the other.
-  for (RTCScene s : im.tube_scenes) rtcCommitScene(s);
+  rtcCommitScene(im.scene);
+  rtcCommitScene(im.tubes_scene);
   EmbreeErrorToException(im.device, "Commit");
   im.committed = true;
 }
 
 bool SensorSimulator::Committed() const { return impl_->committed; }
-int SensorSimulator::TubeCount() const { return static_cast<int>(impl_->tube_scenes.size()); }
+int SensorSimulator::TubeCount() const { return static_cast<int>(impl_->tubes.size()); }
 const Bin& SensorSimulator::bin() const { return impl_->bin; }
 
 namespace {
@@ -905,7 +1022,11 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
   capture.depth_m.resize(n);
   capture.depth_exact_m.resize(n);
   capture.labels.resize(n);
-  std::vector<std::uint8_t> state(n);
+  // Per-pixel PixelState, every entry written in pass 1. Kept per calling thread so that a
+  // run of frames does not allocate and zero 2.3 MB each time.
+  thread_local std::vector<std::uint8_t> state_buffer;
+  if (state_buffer.size() < n) state_buffer.resize(n);
+  std::uint8_t* const state = state_buffer.data();
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const Vec3f missing(nan, nan, nan);
 
@@ -922,7 +1043,7 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
         for (int by = r.rows().begin(); by != r.rows().end(); ++by) {
           for (int bx = r.cols().begin(); bx != r.cols().end(); ++bx) {
             block.primary_rays = block.shadow_rays = 0;
-            CastBlock(im.View(), f, bx, by, &block);
+            CastBlock(im.scene, im.bin_geometry, im.tube_of_geometry, f, bx, by, &block);
             c.primary += block.primary_rays;
             c.shadow += block.shadow_rays;
             for (int lane = 0; lane < kLanes; ++lane) {
@@ -1032,39 +1153,24 @@ std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor
   }
   sensor.Validate("sensor");
   const FrameSetup f = MakeFrameSetup(sensor);
-  const Pose T_camera_world = sensor.T_world_camera.inverse();
-  const int tubes = TubeCount();
-  std::vector<int> counts(static_cast<std::size_t>(tubes), 0);
-  for (int k = 0; k < tubes; ++k) {
-    int u0 = 0, u1 = sensor.intrinsics.width - 1, v0 = 0, v1 = sensor.intrinsics.height - 1;
-    if (TubePixelBox(sensor.intrinsics, T_camera_world, im.tube_nodes_world[k],
-                     im.shells[k]->radius_m, &u0, &u1, &v0, &v1)) {
-      u0 = std::max(u0, 0);
-      v0 = std::max(v0, 0);
-      u1 = std::min(u1, sensor.intrinsics.width - 1);
-      v1 = std::min(v1, sensor.intrinsics.height - 1);
-      if (u0 > u1 || v0 > v1) continue;
-    }
-    const int bx0 = u0 / kBlock, bx1 = u1 / kBlock + 1;
-    const int by0 = v0 / kBlock, by1 = v1 / kBlock + 1;
-    std::atomic<int> count{0};
-    tbb::parallel_for(
-        tbb::blocked_range2d<int>(by0, by1, kTileBlocksY, bx0, bx1, kTileBlocksX),
-        [&](const tbb::blocked_range2d<int>& r) {
-          BlockResult block;
-          int local = 0;
-          for (int by = r.rows().begin(); by != r.rows().end(); ++by) {
-            for (int bx = r.cols().begin(); bx != r.cols().end(); ++bx) {
-              CastBlock(im.AloneView(k), f, bx, by, &block);
-              for (int lane = 0; lane < kLanes; ++lane) {
-                if (block.pixel[lane] >= 0 && block.state[lane] == kLit) ++local;
-              }
-            }
+  std::vector<int> counts(static_cast<std::size_t>(TubeCount()), 0);
+  if (counts.empty()) return counts;
+  // One pass over the image for all tubes (see CountAloneBlock) instead of one render per
+  // tube: integer sums, so the result does not depend on the tiling or the thread count.
+  std::mutex counts_mutex;
+  tbb::parallel_for(
+      tbb::blocked_range2d<int>(0, f.blocks_y, kTileBlocksY, 0, f.blocks_x, kTileBlocksX),
+      [&](const tbb::blocked_range2d<int>& r) {
+        std::vector<int> local(counts.size(), 0);
+        std::vector<TubeEntry> entries;
+        for (int by = r.rows().begin(); by != r.rows().end(); ++by) {
+          for (int bx = r.cols().begin(); bx != r.cols().end(); ++bx) {
+            CountAloneBlock(im.tubes_scene, im.tube_of_geometry, f, bx, by, &entries, &local);
           }
-          count += local;
-        });
-    counts[k] = count;
-  }
+        }
+        std::lock_guard<std::mutex> lock(counts_mutex);
+        for (std::size_t k = 0; k < counts.size(); ++k) counts[k] += local[k];
+      });
   return counts;
 }
 

@@ -7,12 +7,11 @@
 // - the bin: five boxes (floor slab with its top at z = 0 spanning the outer footprint, four
 //   walls of Bin::wall_thickness_m from the slab bottom to Bin::height_m), label kLabelBin;
 // - tube k: the union of capsules of radius TubeGeometry::radius_m around its segments, placed
-//   by T_world_tube, label kLabelFirstTube + k. Rendered exactly: Embree traverses a triangle
-//   shell around each capsule (a circumscribed 12-sided prism) whose hits a filter accepts
-//   only when the ray really enters the capsule; the first hit is then intersected with the
-//   capsules in double precision, so depth and normal are those of the physics surface
-//   (measured agreement ~1e-6 m; Embree's round linear curves are exact capsules too but
-//   were 6 x slower here, see sensor.cpp).
+//   by T_world_tube, label kLabelFirstTube + k. Rendered exactly: each capsule is an Embree
+//   user-geometry primitive (its bounding box in the BVH) intersected with the ray in double
+//   precision, so depth and normal are those of the physics surface (measured agreement
+//   < 1e-6 m; triangle shells with an exact filter and Embree's round linear curves, exact
+//   too, were slower here, see sensor.cpp).
 //
 // One frame (Render):
 // 1. camera rays: one per pixel centre (u, v integer), through the pinhole with the inverse of
@@ -118,7 +117,8 @@ class SensorSimulator {
   /// Per tube: the pixels it would be measured at if it were alone in the scene (no bin, no
   /// other tube): camera ray hits it, depth within range, and — when projector_shadowing —
   /// the projector lights the point (only the tube itself can shadow it). No random noise.
-  /// This is the denominator of TubeTruth::visible_fraction.
+  /// This is the denominator of TubeTruth::visible_fraction. Computed in one pass over the
+  /// image that records every tube along each camera ray (not one render per tube).
   std::vector<int> UnoccludedPixelCounts(const SensorSpec& sensor) const;
 
   int TubeCount() const;
