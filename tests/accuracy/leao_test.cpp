@@ -177,8 +177,11 @@ struct Floors {
   int correct_tubes;  // of the 9 tubes of A3/1-3
 };
 
-void CheckA3(const std::string& preset, const Floors& floors) {
-  const auto pipeline = PaperPipelineFor(CameraHeight(preset));
+void CheckA3(const std::string& preset, const Floors& floors, const std::string& name = "paper") {
+  // The organized pipeline needs no per-height parameters (its grid stride and depth window
+  // follow the cloud); the paper pipeline gets its depth window moved to the camera height.
+  const auto pipeline =
+      name == "paper" ? PaperPipelineFor(CameraHeight(preset)) : MakePipeline(name);
   Totals totals;
   for (const std::string name : {"A3/1", "A3/2", "A3/3"}) {
     SCOPED_TRACE(name);
@@ -187,7 +190,7 @@ void CheckA3(const std::string& preset, const Floors& floors) {
     EXPECT_GT(r.metrics.tube_points, 0);
     totals.Add(r);
   }
-  totals.Print("A3", preset);
+  totals.Print("A3 " + name, preset);
   EXPECT_GE(totals.MicroRecall(), floors.micro_recall);
   EXPECT_GE(totals.correct, floors.correct_tubes);
 }
@@ -199,6 +202,16 @@ TEST(LeaoLoop, A3GazeboPassesTheFloors) { CheckA3("leao2022-gazebo", {0.80, 7});
 // and 3x the point density on the same paper parameters cost much of the gazebo figure; the
 // floor guards that it does not fall further.
 TEST(LeaoLoop, A3ZividPassesTheFloors) { CheckA3("zivid-one-plus-l", {0.50, 2}); }
+
+// The organized pipeline (issue 9) on the same scenes. Measured: gazebo micro-recall 0.983,
+// Zivid 0.995, 9 of 9 correct with both; the floors are far above the paper pipeline's
+// measured values, so they also hold the issue's bar "not worse than paper".
+TEST(LeaoLoop, A3GazeboOrganizedPassesTheFloors) {
+  CheckA3("leao2022-gazebo", {0.93, 8}, "organized");
+}
+TEST(LeaoLoop, A3ZividOrganizedPassesTheFloors) {
+  CheckA3("zivid-one-plus-l", {0.93, 8}, "organized");
+}
 
 }  // namespace
 }  // namespace tangle
