@@ -487,8 +487,11 @@ struct CameraPacket {
       rh.ray.dir_x[lane] = static_cast<float>(dir_world[lane].x());
       rh.ray.dir_y[lane] = static_cast<float>(dir_world[lane].y());
       rh.ray.dir_z[lane] = static_cast<float>(dir_world[lane].z());
-      rh.ray.tnear[lane] = 0.0f;
-      rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
+      // Embree may ignore the valid mask (on CPUs without 16-wide packets it splits the
+      // packet as a ray stream, where a ray is inactive when tnear > tfar), so inactive
+      // lanes also get an empty segment.
+      rh.ray.tnear[lane] = inside ? 0.0f : 1.0f;
+      rh.ray.tfar[lane] = inside ? std::numeric_limits<float>::infinity() : 0.0f;
       rh.ray.time[lane] = 0.0f;
       rh.ray.mask[lane] = 0xFFFFFFFFu;
       rh.ray.id[lane] = static_cast<unsigned>(lane);
@@ -519,6 +522,17 @@ struct ShadowPacket {
       context.dir_x[lane] = context.dir_y[lane] = context.dir_z[lane] = 0.0;
       context.start_geometry[lane] = context.start_segment[lane] = RTC_INVALID_GEOMETRY_ID;
       context.only_geometry[lane] = RTC_INVALID_GEOMETRY_ID;
+      // An inactive ray that Embree accepts even when it ignores the valid mask (see
+      // CameraPacket): finite data and an empty segment, tnear > tfar.
+      ray.org_x[lane] = ray.org_y[lane] = ray.org_z[lane] = 0.0f;
+      ray.dir_x[lane] = ray.dir_y[lane] = 0.0f;
+      ray.dir_z[lane] = 1.0f;
+      ray.tnear[lane] = 1.0f;
+      ray.tfar[lane] = 0.0f;
+      ray.time[lane] = 0.0f;
+      ray.mask[lane] = 0xFFFFFFFFu;
+      ray.id[lane] = static_cast<unsigned>(lane);
+      ray.flags[lane] = 0;
     }
   }
   // From surface point p (whose capsule, if any, is start_geometry / start_segment) to the
