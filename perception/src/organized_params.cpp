@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/json_reader.h"
 
 namespace tangle {
 
@@ -44,70 +45,6 @@ void AngleBelowRight(const std::string& f, double v) {
   if (!(std::isfinite(v) && v > 0 && v < 1.5707963267948966)) Fail(f, Num(v), "must be in (0°, 90°)");
 }
 
-// Reads the members of one JSON object, remembering the keys used so that a typo is an error.
-class Reader {
- public:
-  Reader(const Json& object, std::string source, std::string pointer)
-      : object_(object), source_(std::move(source)), pointer_(std::move(pointer)) {
-    if (!object_.is_object()) Error(pointer_, object_.dump(), "expected a JSON object");
-  }
-  const Json* Find(const std::string& key) {
-    used_.insert(key);
-    auto it = object_.find(key);
-    return it == object_.end() ? nullptr : &*it;
-  }
-  void Read(const std::string& key, double& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_number()) Error(Pointer(key), j->dump(), "expected a number");
-      value = j->get<double>();
-    }
-  }
-  void Read(const std::string& key, int& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_number_integer()) Error(Pointer(key), j->dump(), "expected an integer");
-      const auto v = j->get<std::int64_t>();
-      if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
-        Error(Pointer(key), j->dump(), "integer out of range");
-      }
-      value = static_cast<int>(v);
-    }
-  }
-  void Read(const std::string& key, std::uint64_t& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_number_unsigned()) Error(Pointer(key), j->dump(), "expected an unsigned integer");
-      value = j->get<std::uint64_t>();
-    }
-  }
-  void Read(const std::string& key, bool& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_boolean()) Error(Pointer(key), j->dump(), "expected true or false");
-      value = j->get<bool>();
-    }
-  }
-  void ReadDegrees(const std::string& key, double& value_rad) {
-    double deg = value_rad * kDegPerRad;
-    Read(key, deg);
-    value_rad = deg / kDegPerRad;
-  }
-  void RejectUnknown() const {
-    for (const auto& [key, value] : object_.items()) {
-      if (!used_.count(key)) Error(Pointer(key), value.dump(), "unknown key");
-    }
-  }
-  std::string Pointer(const std::string& key) const { return pointer_ + "/" + key; }
-  const std::string& source() const { return source_; }
-  [[noreturn]] void Error(const std::string& pointer, const std::string& value,
-                          const std::string& why) const {
-    throw InputError(source_ + ": " + (pointer.empty() ? "/" : pointer) + " = " + value + ": " +
-                     why);
-  }
-
- private:
-  const Json& object_;
-  std::string source_;
-  std::string pointer_;
-  std::set<std::string> used_;
-};
 
 double Deg(double rad) { return std::round(rad * kDegPerRad * 1e9) / 1e9; }
 
@@ -206,103 +143,96 @@ void OrganizedParams::Validate() const {
 
 OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
                                             const std::string& source_name) {
-  Json root;
-  try {
-    root = Json::parse(text);
-  } catch (const Json::parse_error& e) {
-    throw InputError(source_name + ": not valid JSON: " + e.what());
-  }
+  const detail::Json root = detail::ParseJson(text, source_name);
   OrganizedParams p;
-  Reader r(root, source_name, "");
-  if (const Json* v = r.Find("format_version")) {
+  detail::ObjectReader r(root, source_name, "");
+  if (const detail::Json* v = r.Raw("format_version")) {
     if (!v->is_number_integer() || v->get<int>() != kFormatVersion) {
-      r.Error("/format_version", v->dump(), "expected " + std::to_string(kFormatVersion));
+      r.Fail("format_version", std::to_string(kFormatVersion), *v);
     }
   }
-  if (const Json* v = r.Find("pipeline")) {
-    if (!v->is_string() || v->get<std::string>() != "organized") {
-      r.Error("/pipeline", v->dump(), "expected \"organized\"");
-    }
+  if (const detail::Json* v = r.Raw("pipeline")) {
+    if (!v->is_string() || v->get<std::string>() != "organized") r.Fail("pipeline", "\"organized\"", *v);
   }
-  r.Read("seed", p.seed);
-  r.Read("threads", p.threads);
-  if (const Json* j = r.Find("grid")) {
-    Reader g(*j, source_name, "/grid");
-    g.Read("stride_px", p.grid.stride_px);
-    g.Read("target_spacing_m", p.grid.target_spacing_m);
-    g.Read("min_depth_m", p.grid.min_depth_m);
-    g.Read("max_depth_m", p.grid.max_depth_m);
-    g.Read("normal_half_window", p.grid.normal_half_window);
-    g.Read("neighbor_distance_m", p.grid.neighbor_distance_m);
-    g.Read("min_neighbors", p.grid.min_neighbors);
-    g.RejectUnknown();
+  r.Get("seed", p.seed);
+  r.Get("threads", p.threads);
+  {
+    detail::ObjectReader g = r.Child("grid");
+    g.Get("stride_px", p.grid.stride_px);
+    g.Get("target_spacing_m", p.grid.target_spacing_m);
+    g.Get("min_depth_m", p.grid.min_depth_m);
+    g.Get("max_depth_m", p.grid.max_depth_m);
+    g.Get("normal_half_window", p.grid.normal_half_window);
+    g.Get("neighbor_distance_m", p.grid.neighbor_distance_m);
+    g.Get("min_neighbors", p.grid.min_neighbors);
+    g.Finish();
   }
-  if (const Json* j = r.Find("floor")) {
-    Reader g(*j, source_name, "/floor");
-    g.Read("remove_floor", p.floor.remove_floor);
-    g.Read("sample_count", p.floor.sample_count);
-    g.Read("max_iterations", p.floor.max_iterations);
-    g.Read("probability", p.floor.probability);
-    g.Read("ransac_distance_m", p.floor.ransac_distance_m);
-    g.Read("remove_distance_m", p.floor.remove_distance_m);
-    g.Read("min_inlier_fraction", p.floor.min_inlier_fraction);
-    g.RejectUnknown();
+  {
+    detail::ObjectReader g = r.Child("floor");
+    g.Get("remove_floor", p.floor.remove_floor);
+    g.Get("sample_count", p.floor.sample_count);
+    g.Get("max_iterations", p.floor.max_iterations);
+    g.Get("probability", p.floor.probability);
+    g.Get("ransac_distance_m", p.floor.ransac_distance_m);
+    g.Get("remove_distance_m", p.floor.remove_distance_m);
+    g.Get("min_inlier_fraction", p.floor.min_inlier_fraction);
+    g.Finish();
   }
-  if (const Json* j = r.Find("growing")) {
-    Reader g(*j, source_name, "/growing");
-    g.ReadDegrees("smoothness_deg", p.growing.smoothness_rad);
-    g.Read("max_step_factor", p.growing.max_step_factor);
-    g.Read("curvature_threshold", p.growing.curvature_threshold);
-    g.Read("min_cells", p.growing.min_cells);
-    g.RejectUnknown();
+  {
+    detail::ObjectReader g = r.Child("growing");
+    g.GetDegrees("smoothness_deg", p.growing.smoothness_rad);
+    g.Get("max_step_factor", p.growing.max_step_factor);
+    g.Get("curvature_threshold", p.growing.curvature_threshold);
+    g.Get("min_cells", p.growing.min_cells);
+    g.Finish();
   }
-  if (const Json* j = r.Find("fitting")) {
-    Reader g(*j, source_name, "/fitting");
-    g.Read("radius_m", p.fitting.radius_m);
-    g.Read("refine_radius", p.fitting.refine_radius);
-    g.Read("radius_min_m", p.fitting.radius_min_m);
-    g.Read("radius_max_m", p.fitting.radius_max_m);
-    g.Read("distance_m", p.fitting.distance_m);
-    g.ReadDegrees("normal_angle_deg", p.fitting.normal_angle_rad);
-    g.Read("max_iterations", p.fitting.max_iterations);
-    g.Read("probability", p.fitting.probability);
-    g.Read("min_inliers", p.fitting.min_inliers);
-    g.Read("min_points", p.fitting.min_points);
-    g.Read("max_gap_m", p.fitting.max_gap_m);
-    g.ReadDegrees("min_arc_deg", p.fitting.min_arc_rad);
-    g.Read("clear_radius_m", p.fitting.clear_radius_m);
-    g.Read("clear_extension_m", p.fitting.clear_extension_m);
-    g.Read("refine_iterations", p.fitting.refine_iterations);
-    g.Read("end_offset_m", p.fitting.end_offset_m);
-    g.Read("end_bin_m", p.fitting.end_bin_m);
-    g.RejectUnknown();
+  {
+    detail::ObjectReader g = r.Child("fitting");
+    g.Get("radius_m", p.fitting.radius_m);
+    g.Get("refine_radius", p.fitting.refine_radius);
+    g.Get("radius_min_m", p.fitting.radius_min_m);
+    g.Get("radius_max_m", p.fitting.radius_max_m);
+    g.Get("distance_m", p.fitting.distance_m);
+    g.GetDegrees("normal_angle_deg", p.fitting.normal_angle_rad);
+    g.Get("max_iterations", p.fitting.max_iterations);
+    g.Get("probability", p.fitting.probability);
+    g.Get("min_inliers", p.fitting.min_inliers);
+    g.Get("min_points", p.fitting.min_points);
+    g.Get("max_gap_m", p.fitting.max_gap_m);
+    g.GetDegrees("min_arc_deg", p.fitting.min_arc_rad);
+    g.Get("clear_radius_m", p.fitting.clear_radius_m);
+    g.Get("clear_extension_m", p.fitting.clear_extension_m);
+    g.Get("refine_iterations", p.fitting.refine_iterations);
+    g.Get("end_offset_m", p.fitting.end_offset_m);
+    g.Get("end_bin_m", p.fitting.end_bin_m);
+    g.Finish();
   }
-  if (const Json* j = r.Find("joining")) {
-    Reader g(*j, source_name, "/joining");
-    g.Read("max_distance_m", p.joining.paper.max_distance_m);
-    g.ReadDegrees("max_angle_deg", p.joining.paper.max_angle_rad);
-    g.Read("angle_weight_m_per_deg", p.joining.paper.angle_weight_m_per_deg);
-    g.Read("close_distance_m", p.joining.paper.close_distance_m);
-    g.Read("max_tube_length_m", p.joining.paper.max_tube_length_m);
-    g.Read("visibility", p.joining.paper.visibility);
-    g.Read("visibility_radius_m", p.joining.paper.visibility_radius_m);
-    g.Read("missing_pixels_cover", p.joining.missing_pixels_cover);
-    g.Read("bridge_max_gap_m", p.joining.bridge_max_gap_m);
-    g.Read("bridge_min_gap_m", p.joining.bridge_min_gap_m);
-    g.Read("bridge_piece_m", p.joining.bridge_piece_m);
-    g.RejectUnknown();
+  {
+    detail::ObjectReader g = r.Child("joining");
+    g.Get("max_distance_m", p.joining.paper.max_distance_m);
+    g.GetDegrees("max_angle_deg", p.joining.paper.max_angle_rad);
+    g.Get("angle_weight_m_per_deg", p.joining.paper.angle_weight_m_per_deg);
+    g.Get("close_distance_m", p.joining.paper.close_distance_m);
+    g.Get("max_tube_length_m", p.joining.paper.max_tube_length_m);
+    g.Get("visibility", p.joining.paper.visibility);
+    g.Get("visibility_radius_m", p.joining.paper.visibility_radius_m);
+    g.Get("missing_pixels_cover", p.joining.missing_pixels_cover);
+    g.Get("bridge_max_gap_m", p.joining.bridge_max_gap_m);
+    g.Get("bridge_min_gap_m", p.joining.bridge_min_gap_m);
+    g.Get("bridge_piece_m", p.joining.bridge_piece_m);
+    g.Finish();
   }
-  if (const Json* j = r.Find("points")) {
-    Reader g(*j, source_name, "/points");
-    g.Read("distance_m", p.points.distance_m);
-    g.Read("extension_m", p.points.extension_m);
-    g.RejectUnknown();
+  {
+    detail::ObjectReader g = r.Child("points");
+    g.Get("distance_m", p.points.distance_m);
+    g.Get("extension_m", p.points.extension_m);
+    g.Finish();
   }
-  if (const Json* j = r.Find("fallback")) {
-    if (!j->is_object()) r.Error("/fallback", j->dump(), "expected a JSON object");
+  if (const detail::Json* j = r.Raw("fallback")) {
+    if (!j->is_object()) r.Fail("fallback", "an object", *j);
     p.fallback = PaperParamsFromJsonText(j->dump(), source_name + " /fallback");
   }
-  r.RejectUnknown();
+  r.Finish();
   try {
     p.Validate();
   } catch (const InputError& e) {

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/json_reader.h"
 
 namespace tangle {
 
@@ -48,71 +49,6 @@ void RequireProbability(const std::string& field, double v) {
   if (!(std::isfinite(v) && v > 0 && v < 1)) Fail(field, Num(v), "must be in (0, 1)");
 }
 
-// Reads the members of one JSON object into fields, remembering which keys were used so
-// that an unknown key (a typo) is an error rather than silently ignored.
-class ObjectReader {
- public:
-  ObjectReader(const Json& object, std::string source, std::string pointer)
-      : object_(object), source_(std::move(source)), pointer_(std::move(pointer)) {
-    if (!object_.is_object()) Error(pointer_, object_.dump(), "expected a JSON object");
-  }
-
-  const Json* Find(const std::string& key) {
-    used_.insert(key);
-    auto it = object_.find(key);
-    return it == object_.end() ? nullptr : &*it;
-  }
-  void Read(const std::string& key, double& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_number()) Error(Pointer(key), j->dump(), "expected a number");
-      value = j->get<double>();
-    }
-  }
-  void Read(const std::string& key, int& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_number_integer()) Error(Pointer(key), j->dump(), "expected an integer");
-      const auto v = j->get<std::int64_t>();
-      if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
-        Error(Pointer(key), j->dump(), "integer out of range");
-      }
-      value = static_cast<int>(v);
-    }
-  }
-  void Read(const std::string& key, std::uint64_t& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_number_unsigned()) Error(Pointer(key), j->dump(), "expected an unsigned integer");
-      value = j->get<std::uint64_t>();
-    }
-  }
-  void Read(const std::string& key, bool& value) {
-    if (const Json* j = Find(key)) {
-      if (!j->is_boolean()) Error(Pointer(key), j->dump(), "expected true or false");
-      value = j->get<bool>();
-    }
-  }
-  /// JSON key in degrees, field in radians.
-  void ReadDegrees(const std::string& key, double& value_rad) {
-    double deg = value_rad * kDegPerRad;
-    Read(key, deg);
-    value_rad = deg / kDegPerRad;
-  }
-  void RejectUnknown() const {
-    for (const auto& [key, value] : object_.items()) {
-      if (!used_.count(key)) Error(Pointer(key), value.dump(), "unknown key");
-    }
-  }
-  std::string Pointer(const std::string& key) const { return pointer_ + "/" + key; }
-  [[noreturn]] void Error(const std::string& pointer, const std::string& value,
-                          const std::string& why) const {
-    throw InputError(source_ + ": " + (pointer.empty() ? "/" : pointer) + " = " + value + ": " + why);
-  }
-
- private:
-  const Json& object_;
-  std::string source_;
-  std::string pointer_;
-  std::set<std::string> used_;
-};
 
 // Degrees are written rounded to 1e-9° so that "15" stays 15 after the round trip
 // deg -> rad -> deg instead of 14.999999999999998.
@@ -189,88 +125,81 @@ void PaperParams::Validate() const {
 }
 
 PaperParams PaperParamsFromJsonText(const std::string& text, const std::string& source_name) {
-  Json root;
-  try {
-    root = Json::parse(text, nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
-  } catch (const Json::parse_error& e) {
-    throw InputError(source_name + ": not valid JSON (byte " + std::to_string(e.byte) + "): " + e.what());
-  }
+  const Json root = detail::ParseJson(text, source_name);
   PaperParams p;
-  ObjectReader top(root, source_name, "");
-  if (const Json* v = top.Find("format_version")) {
+  detail::ObjectReader top(root, source_name, "");
+  if (const Json* v = top.Raw("format_version")) {
     if (!v->is_number_integer() || v->get<int>() != kParamsFormatVersion) {
-      top.Error("/format_version", v->dump(), "expected " + std::to_string(kParamsFormatVersion));
+      top.Fail("format_version", std::to_string(kParamsFormatVersion), *v);
     }
   }
-  if (const Json* v = top.Find("pipeline")) {
-    if (!v->is_string() || v->get<std::string>() != "paper") {
-      top.Error("/pipeline", v->dump(), "expected \"paper\"");
-    }
+  if (const Json* v = top.Raw("pipeline")) {
+    if (!v->is_string() || v->get<std::string>() != "paper") top.Fail("pipeline", "\"paper\"", *v);
   }
-  top.Read("seed", p.seed);
-  top.Read("threads", p.threads);
-  if (const Json* j = top.Find("filter")) {
+  top.Get("seed", p.seed);
+  top.Get("threads", p.threads);
+  {
     FilterParams& f = p.filter;
-    ObjectReader r(*j, source_name, "/filter");
-    r.Read("min_depth_m", f.min_depth_m);
-    r.Read("max_depth_m", f.max_depth_m);
-    r.Read("sample_count", f.sample_count);
-    r.Read("radius_m", f.radius_m);
-    r.Read("radius_min_neighbors", f.radius_min_neighbors);
-    r.Read("normal_radius_m", f.normal_radius_m);
-    r.Read("remove_plane", f.remove_plane);
-    r.Read("plane_distance_m", f.plane_distance_m);
-    r.Read("plane_normal_weight", f.plane_normal_weight);
-    r.Read("plane_max_iterations", f.plane_max_iterations);
-    r.Read("plane_probability", f.plane_probability);
-    r.Read("plane_min_inliers", f.plane_min_inliers);
-    r.Read("plane_min_spread_m", f.plane_min_spread_m);
-    r.Read("sample2_count", f.sample2_count);
-    r.Read("radius2_m", f.radius2_m);
-    r.Read("radius2_min_neighbors", f.radius2_min_neighbors);
-    r.Read("sor_k", f.sor_k);
-    r.Read("sor_std_mult", f.sor_std_mult);
-    r.RejectUnknown();
+    detail::ObjectReader r = top.Child("filter");
+    r.Get("min_depth_m", f.min_depth_m);
+    r.Get("max_depth_m", f.max_depth_m);
+    r.Get("sample_count", f.sample_count);
+    r.Get("radius_m", f.radius_m);
+    r.Get("radius_min_neighbors", f.radius_min_neighbors);
+    r.Get("normal_radius_m", f.normal_radius_m);
+    r.Get("remove_plane", f.remove_plane);
+    r.Get("plane_distance_m", f.plane_distance_m);
+    r.Get("plane_normal_weight", f.plane_normal_weight);
+    r.Get("plane_max_iterations", f.plane_max_iterations);
+    r.Get("plane_probability", f.plane_probability);
+    r.Get("plane_min_inliers", f.plane_min_inliers);
+    r.Get("plane_min_spread_m", f.plane_min_spread_m);
+    r.Get("sample2_count", f.sample2_count);
+    r.Get("radius2_m", f.radius2_m);
+    r.Get("radius2_min_neighbors", f.radius2_min_neighbors);
+    r.Get("sor_k", f.sor_k);
+    r.Get("sor_std_mult", f.sor_std_mult);
+    r.Finish();
   }
-  if (const Json* j = top.Find("segmentation")) {
+  {
     SegmentationParams& s = p.segmentation;
-    ObjectReader r(*j, source_name, "/segmentation");
-    r.Read("neighbors", s.neighbors);
-    r.ReadDegrees("smoothness_deg", s.smoothness_rad);
-    r.Read("curvature_threshold", s.curvature_threshold);
-    r.Read("min_cluster_size", s.min_cluster_size);
-    r.Read("max_cluster_size", s.max_cluster_size);
-    r.RejectUnknown();
+    detail::ObjectReader r = top.Child("segmentation");
+    r.Get("neighbors", s.neighbors);
+    r.GetDegrees("smoothness_deg", s.smoothness_rad);
+    r.Get("curvature_threshold", s.curvature_threshold);
+    r.Get("min_cluster_size", s.min_cluster_size);
+    r.Get("max_cluster_size", s.max_cluster_size);
+    r.Finish();
   }
-  if (const Json* j = top.Find("fitting")) {
+  {
     FittingParams& f = p.fitting;
-    ObjectReader r(*j, source_name, "/fitting");
-    r.Read("min_points", f.min_points);
-    r.Read("min_inliers", f.min_inliers);
-    r.Read("max_iterations", f.max_iterations);
-    r.Read("probability", f.probability);
-    r.Read("radius_min_m", f.radius_min_m);
-    r.Read("radius_max_m", f.radius_max_m);
-    r.Read("distance_m", f.distance_m);
-    r.Read("normal_weight", f.normal_weight);
-    r.Read("clear_radius_m", f.clear_radius_m);
-    r.Read("clear_extension_m", f.clear_extension_m);
-    r.Read("optimize", f.optimize);
-    r.RejectUnknown();
+    detail::ObjectReader r = top.Child("fitting");
+    r.Get("min_points", f.min_points);
+    r.Get("min_inliers", f.min_inliers);
+    r.Get("max_iterations", f.max_iterations);
+    r.Get("probability", f.probability);
+    r.Get("radius_min_m", f.radius_min_m);
+    r.Get("radius_max_m", f.radius_max_m);
+    r.Get("distance_m", f.distance_m);
+    r.Get("normal_weight", f.normal_weight);
+    r.Get("clear_radius_m", f.clear_radius_m);
+    r.Get("clear_extension_m", f.clear_extension_m);
+    r.Get("optimize", f.optimize);
+    r.Finish();
   }
-  if (const Json* j = top.Find("joining")) {
+  {
     JoiningParams& jp = p.joining;
-    ObjectReader r(*j, source_name, "/joining");
-    r.Read("max_distance_m", jp.max_distance_m);
-    r.ReadDegrees("max_angle_deg", jp.max_angle_rad);
-    r.Read("angle_weight_m_per_deg", jp.angle_weight_m_per_deg);
-    r.Read("close_distance_m", jp.close_distance_m);
-    r.Read("max_tube_length_m", jp.max_tube_length_m);
-    r.Read("visibility", jp.visibility);
-    r.Read("visibility_radius_m", jp.visibility_radius_m);
-    r.RejectUnknown();
+    detail::ObjectReader r = top.Child("joining");
+    r.Get("max_distance_m", jp.max_distance_m);
+    r.GetDegrees("max_angle_deg", jp.max_angle_rad);
+    r.Get("angle_weight_m_per_deg", jp.angle_weight_m_per_deg);
+    r.Get("close_distance_m", jp.close_distance_m);
+    r.Get("max_tube_length_m", jp.max_tube_length_m);
+    r.Get("visibility", jp.visibility);
+    r.Get("visibility_radius_m", jp.visibility_radius_m);
+    r.Finish();
   }
-  top.RejectUnknown();
+  top.Finish();
   try {
     p.Validate();
   } catch (const InputError& e) {

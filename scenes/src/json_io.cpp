@@ -5,7 +5,7 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "json_reader.h"
+#include "tangle/scenes/json_reader.h"
 #include "tangle/scenes/io.h"
 
 namespace tangle {

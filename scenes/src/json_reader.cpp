@@ -1,4 +1,4 @@
-#include "json_reader.h"
+#include "tangle/scenes/json_reader.h"
 
 #include <cmath>
 #include <limits>
@@ -156,6 +156,12 @@ void ObjectReader::GetAngle(const std::string& key_rad, double& out) {
   } else {
     Get(key_rad, out);
   }
+}
+
+void ObjectReader::GetDegrees(const std::string& key_deg, double& out_rad) {
+  double deg = out_rad * 180.0 / M_PI;
+  Get(key_deg, deg);
+  out_rad = deg * M_PI / 180.0;
 }
 
 ObjectReader ObjectReader::Child(const std::string& key) {

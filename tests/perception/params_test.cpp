@@ -97,7 +97,7 @@ TEST(PaperParams, BadFilesNameKeyAndValue) {
   const std::string unknown = ErrorOf(R"({"filter": {"sampel_count": 5}})");
   EXPECT_NE(unknown.find("test.json"), std::string::npos) << unknown;
   EXPECT_NE(unknown.find("/filter/sampel_count"), std::string::npos) << unknown;
-  EXPECT_NE(unknown.find("unknown key"), std::string::npos) << unknown;
+  EXPECT_NE(unknown.find("unknown field"), std::string::npos) << unknown;
 
   const std::string unknown_top = ErrorOf(R"({"fiter": {}})");
   EXPECT_NE(unknown_top.find("/fiter"), std::string::npos) << unknown_top;
@@ -115,7 +115,7 @@ TEST(PaperParams, BadFilesNameKeyAndValue) {
   const std::string fraction = ErrorOf(R"({"filter": {"sor_k": 2.5}})");
   EXPECT_NE(fraction.find("integer"), std::string::npos) << fraction;
 
-  EXPECT_NE(ErrorOf("{ not json").find("not valid JSON"), std::string::npos);
+  EXPECT_NE(ErrorOf("{ not json").find("malformed JSON"), std::string::npos);
   EXPECT_NE(ErrorOf(R"({"format_version": 9})").find("/format_version"), std::string::npos);
   EXPECT_NE(ErrorOf(R"({"segmentation": {"smoothness_deg": 120}})").find("smoothness_rad"),
             std::string::npos);

@@ -1,7 +1,7 @@
 #pragma once
-// Checked reading of JSON objects into structs (private to scenes/src; tools and perception
-// have their own edge parsers built the same way). Every error names the source file, the
-// JSON pointer of the field and the value found.
+// Checked reading of JSON objects into structs, shared by every file format of the libraries
+// (scene specs, sensors, truth, pipeline parameters); not a user API. Every error names the
+// source file, the JSON pointer of the field and the value found.
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
@@ -30,6 +30,8 @@ class ObjectReader {
   void Get(const std::string& key, Pose& out);
   /// An angle field `<stem>_rad`; also accepts `<stem>_deg` (degrees, for people typing).
   void GetAngle(const std::string& key_rad, double& out);
+  /// A field typed in degrees (key `<stem>_deg`) into an angle in radians.
+  void GetDegrees(const std::string& key_deg, double& out_rad);
   /// A required field: throws when absent.
   void Require(const std::string& key) const;
   bool Has(const std::string& key) const;
