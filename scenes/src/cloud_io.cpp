@@ -103,6 +103,8 @@ struct RawCloud {
   std::vector<Vec3f> points;
   std::vector<std::uint16_t> labels;
   std::vector<std::uint32_t> pixels;
+  /// "comment tangle cloud, unit m, ..." as written by WritePly: the file declares metres.
+  bool declares_metres = false;
   int organized_width = 0;
   int organized_height = 0;
 };
@@ -146,6 +148,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
     } else if (word == "comment" || word == "obj_info") {
       std::string key;
       ls >> key;
+      if (key == "tangle" && line.find("unit m,") != std::string::npos) raw.declares_metres = true;
       if (key == "organized") {
         ls >> raw.organized_width >> raw.organized_height;
         if (!ls || raw.organized_width <= 0 || raw.organized_height <= 0) {
@@ -508,8 +511,11 @@ Units ParseUnits(const std::string& text, const std::string& flag) {
 Cloud ReadCloud(const fs::path& path, const CloudReadOptions& options) {
   const std::string ext = path.extension().string();
   Cloud cloud;
+  Units units = options.units;
   if (ext == ".ply" || ext == ".PLY") {
-    cloud = AssembleCloud(path, ParsePly(path, ReadFile(path)));
+    const auto raw = ParsePly(path, ReadFile(path));
+    if (units == Units::kAuto && raw.declares_metres) units = Units::kMetres;
+    cloud = AssembleCloud(path, raw);
   } else if (ext == ".pcd" || ext == ".PCD") {
     std::error_code ec;
     if (!fs::is_regular_file(path, ec)) throw InputError(path.string() + ": no such file");
@@ -519,7 +525,6 @@ Cloud ReadCloud(const fs::path& path, const CloudReadOptions& options) {
   }
   const std::size_t finite = cloud.CountFinite();
   if (finite == 0) throw InputError(path.string() + ": contains no finite points");
-  Units units = options.units;
   if (units == Units::kAuto) {
     // A bin-picking sensor sees depths of 0.3–3 m; the same cloud in millimetres has depths
     // of 300–3000. The median |z| separates the two with a wide margin.

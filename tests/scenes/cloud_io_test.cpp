@@ -160,8 +160,16 @@ TEST(CloudIo, MillimetresDeclaredOrDetected) {
   WritePly(dir / "mm.ply", c);
   const Cloud declared = ReadCloud(dir / "mm.ply", {Units::kMillimetres});
   EXPECT_FLOAT_EQ(declared.points[0].z(), 0.85f);
+  // WritePly declares metres in its header, so "auto" believes the file, silently.
   std::string warning;
-  const Cloud detected = ReadCloud(dir / "mm.ply", {Units::kAuto, &warning});
+  const Cloud trusted = ReadCloud(dir / "mm.ply", {Units::kAuto, &warning});
+  EXPECT_FLOAT_EQ(trusted.points[0].z(), 850.0f);
+  EXPECT_EQ(warning, "");
+  // The same points in a PLY that declares nothing: the median depth of 835 gives them away.
+  test::WriteText(dir / "plain.ply",
+                  "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\n"
+                  "property float y\nproperty float z\nend_header\n100 -50 850\n0 0 820\n");
+  const Cloud detected = ReadCloud(dir / "plain.ply", {Units::kAuto, &warning});
   EXPECT_FLOAT_EQ(detected.points[0].x(), 0.1f);
   EXPECT_THAT(warning, HasSubstr("assuming millimetres"));
   const Cloud metres = ReadCloud(dir / "mm.ply", {Units::kMetres});
