@@ -586,6 +586,30 @@ TEST(SensorVisibility, CrossingTubesGiveFractionsAndSections) {
   EXPECT_THROW(ComputeVisibility(wrong, sim, ideal, &truth), InputError);
 }
 
+TEST(SensorVisibility, ALoneTubeCutByTheImageEdgeIsWhollyVisible) {
+  // Packets are 4 x 4 pixel blocks; this image ends inside a block on both axes, and the lone
+  // tube runs out of the image across the bottom edge. Lanes beyond the edge must cast
+  // nothing, even where Embree ignores the packet's valid mask (CPUs without 16-wide
+  // packets): then the tube's measured pixels are exactly its pixels rendered alone.
+  GroundTruth truth;
+  truth.bin = HugeFlatBin();
+  truth.tubes.push_back(StraightTube(0, Vec3(0.15, -0.1, 0.0125), Vec3(0.45, -0.3, 0.0125)));
+  SensorSimulator sim(truth);
+  sim.Commit();
+  SensorSpec ideal = IdealSensor(0.85);
+  ideal.intrinsics.width = 1918;
+  ideal.intrinsics.height = 1198;
+  const Capture c = sim.Render(ideal, 1);
+  ComputeVisibility(c, sim, ideal, &truth);
+  int bottom_row = 0;
+  for (int u = 0; u < c.width; ++u) {
+    bottom_row += c.labels[static_cast<std::size_t>(c.height - 1) * c.width + u] == kLabelFirstTube;
+  }
+  EXPECT_GT(bottom_row, 0) << "the tube should leave the image";
+  EXPECT_GT(truth.tubes[0].visible_pixels, 10000);
+  EXPECT_DOUBLE_EQ(truth.tubes[0].visible_fraction, 1.0);
+}
+
 TEST(SensorCamera, PixelRayInvertsTheDistortion) {
   CameraIntrinsics in;
   in.k1 = -0.2;
