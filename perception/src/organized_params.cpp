@@ -10,6 +10,7 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/json_reader.h"
+#include "param_checks.h"
 
 namespace tangle {
 
@@ -17,121 +18,85 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 constexpr int kFormatVersion = 1;
-constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
-
-std::string Num(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
-
-[[noreturn]] void Fail(const std::string& field, const std::string& value, const std::string& why) {
-  throw InputError("organized params: " + field + " = " + value + ": " + why);
-}
-void Positive(const std::string& f, double v) {
-  if (!(std::isfinite(v) && v > 0)) Fail(f, Num(v), "must be finite and > 0");
-}
-void Positive(const std::string& f, int v) {
-  if (v <= 0) Fail(f, std::to_string(v), "must be > 0");
-}
-void NonNegative(const std::string& f, int v) {
-  if (v < 0) Fail(f, std::to_string(v), "must be >= 0");
-}
-void Probability(const std::string& f, double v) {
-  if (!(std::isfinite(v) && v > 0 && v < 1)) Fail(f, Num(v), "must be in (0, 1)");
-}
-void AngleBelowRight(const std::string& f, double v) {
-  if (!(std::isfinite(v) && v > 0 && v < 1.5707963267948966)) Fail(f, Num(v), "must be in (0°, 90°)");
-}
-
-
-double Deg(double rad) { return std::round(rad * kDegPerRad * 1e9) / 1e9; }
+using detail::kDegPerRad;
+using detail::Num;
+constexpr detail::ParamChecks check("organized params: ");
 
 }  // namespace
 
 void OrganizedGridParams::Validate() const {
-  NonNegative("grid.stride_px", stride_px);
-  Positive("grid.target_spacing_m", target_spacing_m);
-  Positive("grid.min_depth_m", min_depth_m);
+  check.NonNegative("grid.stride_px", stride_px);
+  check.Positive("grid.target_spacing_m", target_spacing_m);
+  check.Positive("grid.min_depth_m", min_depth_m);
   if (!(max_depth_m > min_depth_m)) {
-    Fail("grid.max_depth_m", Num(max_depth_m), "must be > grid.min_depth_m = " + Num(min_depth_m));
+    check.Fail("grid.max_depth_m", Num(max_depth_m),
+               "must be > grid.min_depth_m = " + Num(min_depth_m));
   }
-  Positive("grid.normal_half_window", normal_half_window);
-  Positive("grid.neighbor_distance_m", neighbor_distance_m);
-  NonNegative("grid.min_neighbors", min_neighbors);
+  check.Positive("grid.normal_half_window", normal_half_window);
+  check.Positive("grid.neighbor_distance_m", neighbor_distance_m);
+  check.NonNegative("grid.min_neighbors", min_neighbors);
   const int window = (2 * normal_half_window + 1) * (2 * normal_half_window + 1) - 1;
   if (min_neighbors > window) {
-    Fail("grid.min_neighbors", std::to_string(min_neighbors),
-         "must be <= the " + std::to_string(window) + " cells of the window");
+    check.Fail("grid.min_neighbors", std::to_string(min_neighbors),
+               "must be <= the " + std::to_string(window) + " cells of the window");
   }
 }
 
 void OrganizedFloorParams::Validate() const {
-  Positive("floor.sample_count", sample_count);
-  Positive("floor.max_iterations", max_iterations);
-  Probability("floor.probability", probability);
-  Positive("floor.ransac_distance_m", ransac_distance_m);
-  Positive("floor.remove_distance_m", remove_distance_m);
-  Probability("floor.min_inlier_fraction", min_inlier_fraction);
+  check.Positive("floor.sample_count", sample_count);
+  check.Positive("floor.max_iterations", max_iterations);
+  check.Probability("floor.probability", probability);
+  check.Positive("floor.ransac_distance_m", ransac_distance_m);
+  check.Positive("floor.remove_distance_m", remove_distance_m);
+  check.Probability("floor.min_inlier_fraction", min_inlier_fraction);
 }
 
 void OrganizedGrowingParams::Validate() const {
-  AngleBelowRight("growing.smoothness_deg", smoothness_rad);
-  Positive("growing.max_step_factor", max_step_factor);
-  Positive("growing.curvature_threshold", curvature_threshold);
-  Positive("growing.min_cells", min_cells);
+  check.AngleBelowRight("growing.smoothness_deg", smoothness_rad);
+  check.Positive("growing.max_step_factor", max_step_factor);
+  check.Positive("growing.curvature_threshold", curvature_threshold);
+  check.Positive("growing.min_cells", min_cells);
 }
 
 void OrganizedFitParams::Validate() const {
-  Positive("fitting.radius_min_m", radius_min_m);
+  check.Positive("fitting.radius_min_m", radius_min_m);
   if (!(radius_max_m >= radius_min_m)) {
-    Fail("fitting.radius_max_m", Num(radius_max_m), "must be >= fitting.radius_min_m");
+    check.Fail("fitting.radius_max_m", Num(radius_max_m), "must be >= fitting.radius_min_m");
   }
   if (!(radius_m >= radius_min_m && radius_m <= radius_max_m)) {
-    Fail("fitting.radius_m", Num(radius_m), "must be in [radius_min_m, radius_max_m]");
+    check.Fail("fitting.radius_m", Num(radius_m), "must be in [radius_min_m, radius_max_m]");
   }
-  Positive("fitting.distance_m", distance_m);
-  AngleBelowRight("fitting.normal_angle_deg", normal_angle_rad);
-  Positive("fitting.max_iterations", max_iterations);
-  Probability("fitting.probability", probability);
-  Positive("fitting.min_inliers", min_inliers);
-  Positive("fitting.min_points", min_points);
-  Positive("fitting.max_gap_m", max_gap_m);
+  check.Positive("fitting.distance_m", distance_m);
+  check.AngleBelowRight("fitting.normal_angle_deg", normal_angle_rad);
+  check.Positive("fitting.max_iterations", max_iterations);
+  check.Probability("fitting.probability", probability);
+  check.Positive("fitting.min_inliers", min_inliers);
+  check.Positive("fitting.min_points", min_points);
+  check.Positive("fitting.max_gap_m", max_gap_m);
   if (!(std::isfinite(min_arc_rad) && min_arc_rad >= 0 && min_arc_rad < 3.14159265358979)) {
-    Fail("fitting.min_arc_deg", Num(min_arc_rad * kDegPerRad), "must be in [0°, 180°)");
+    check.Fail("fitting.min_arc_deg", Num(min_arc_rad * kDegPerRad), "must be in [0°, 180°)");
   }
-  Positive("fitting.clear_radius_m", clear_radius_m);
-  if (!(std::isfinite(clear_extension_m) && clear_extension_m >= 0)) {
-    Fail("fitting.clear_extension_m", Num(clear_extension_m), "must be finite and >= 0");
-  }
-  NonNegative("fitting.refine_iterations", refine_iterations);
-  if (!(std::isfinite(end_offset_m) && end_offset_m >= 0)) {
-    Fail("fitting.end_offset_m", Num(end_offset_m), "must be finite and >= 0");
-  }
-  Positive("fitting.end_bin_m", end_bin_m);
+  check.Positive("fitting.clear_radius_m", clear_radius_m);
+  check.NonNegative("fitting.clear_extension_m", clear_extension_m);
+  check.NonNegative("fitting.refine_iterations", refine_iterations);
+  check.NonNegative("fitting.end_offset_m", end_offset_m);
+  check.Positive("fitting.end_bin_m", end_bin_m);
 }
 
 void OrganizedJoiningParams::Validate() const {
   paper.Validate();
-  if (!(std::isfinite(bridge_max_gap_m) && bridge_max_gap_m >= 0)) {
-    Fail("joining.bridge_max_gap_m", Num(bridge_max_gap_m), "must be finite and >= 0");
-  }
-  if (!(std::isfinite(bridge_min_gap_m) && bridge_min_gap_m >= 0)) {
-    Fail("joining.bridge_min_gap_m", Num(bridge_min_gap_m), "must be finite and >= 0");
-  }
-  Positive("joining.bridge_piece_m", bridge_piece_m);
+  check.NonNegative("joining.bridge_max_gap_m", bridge_max_gap_m);
+  check.NonNegative("joining.bridge_min_gap_m", bridge_min_gap_m);
+  check.Positive("joining.bridge_piece_m", bridge_piece_m);
 }
 
 void OrganizedPointParams::Validate() const {
-  Positive("points.distance_m", distance_m);
-  if (!(std::isfinite(extension_m) && extension_m >= 0)) {
-    Fail("points.extension_m", Num(extension_m), "must be finite and >= 0");
-  }
+  check.Positive("points.distance_m", distance_m);
+  check.NonNegative("points.extension_m", extension_m);
 }
 
 void OrganizedParams::Validate() const {
-  NonNegative("threads", threads);
+  check.NonNegative("threads", threads);
   grid.Validate();
   floor.Validate();
   growing.Validate();
@@ -269,7 +234,7 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                 {"ransac_distance_m", p.floor.ransac_distance_m},
                 {"remove_distance_m", p.floor.remove_distance_m},
                 {"min_inlier_fraction", p.floor.min_inlier_fraction}};
-  j["growing"] = {{"smoothness_deg", Deg(p.growing.smoothness_rad)},
+  j["growing"] = {{"smoothness_deg", detail::RoundedDegrees(p.growing.smoothness_rad)},
                   {"max_step_factor", p.growing.max_step_factor},
                   {"curvature_threshold", p.growing.curvature_threshold},
                   {"min_cells", p.growing.min_cells}};
@@ -278,20 +243,20 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"radius_min_m", p.fitting.radius_min_m},
                   {"radius_max_m", p.fitting.radius_max_m},
                   {"distance_m", p.fitting.distance_m},
-                  {"normal_angle_deg", Deg(p.fitting.normal_angle_rad)},
+                  {"normal_angle_deg", detail::RoundedDegrees(p.fitting.normal_angle_rad)},
                   {"max_iterations", p.fitting.max_iterations},
                   {"probability", p.fitting.probability},
                   {"min_inliers", p.fitting.min_inliers},
                   {"min_points", p.fitting.min_points},
                   {"max_gap_m", p.fitting.max_gap_m},
-                  {"min_arc_deg", Deg(p.fitting.min_arc_rad)},
+                  {"min_arc_deg", detail::RoundedDegrees(p.fitting.min_arc_rad)},
                   {"clear_radius_m", p.fitting.clear_radius_m},
                   {"clear_extension_m", p.fitting.clear_extension_m},
                   {"refine_iterations", p.fitting.refine_iterations},
                   {"end_offset_m", p.fitting.end_offset_m},
                   {"end_bin_m", p.fitting.end_bin_m}};
   j["joining"] = {{"max_distance_m", p.joining.paper.max_distance_m},
-                  {"max_angle_deg", Deg(p.joining.paper.max_angle_rad)},
+                  {"max_angle_deg", detail::RoundedDegrees(p.joining.paper.max_angle_rad)},
                   {"angle_weight_m_per_deg", p.joining.paper.angle_weight_m_per_deg},
                   {"close_distance_m", p.joining.paper.close_distance_m},
                   {"max_tube_length_m", p.joining.paper.max_tube_length_m},

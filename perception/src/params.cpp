@@ -10,6 +10,7 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/json_reader.h"
+#include "param_checks.h"
 
 namespace tangle {
 
@@ -17,107 +18,77 @@ namespace {
 
 using Json = nlohmann::json;
 constexpr int kParamsFormatVersion = 1;
-constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
-
-std::string Num(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
-
-[[noreturn]] void Fail(const std::string& field, const std::string& value, const std::string& why) {
-  throw InputError(field + " = " + value + ": " + why);
-}
-
-void RequirePositive(const std::string& field, double v) {
-  if (!(std::isfinite(v) && v > 0)) Fail(field, Num(v), "must be finite and > 0");
-}
-void RequirePositive(const std::string& field, int v) {
-  if (v <= 0) Fail(field, std::to_string(v), "must be > 0");
-}
-void RequireNonNegative(const std::string& field, double v) {
-  if (!(std::isfinite(v) && v >= 0)) Fail(field, Num(v), "must be finite and >= 0");
-}
-void RequireNonNegative(const std::string& field, int v) {
-  if (v < 0) Fail(field, std::to_string(v), "must be >= 0");
-}
-void RequireIn(const std::string& field, double v, double lo, double hi, const char* range) {
-  if (!(std::isfinite(v) && v >= lo && v <= hi)) Fail(field, Num(v), std::string("must be in ") + range);
-}
-void RequireProbability(const std::string& field, double v) {
-  if (!(std::isfinite(v) && v > 0 && v < 1)) Fail(field, Num(v), "must be in (0, 1)");
-}
-
-
-// Degrees are written rounded to 1e-9° so that "15" stays 15 after the round trip
-// deg -> rad -> deg instead of 14.999999999999998.
-double ToDegrees(double rad) { return std::round(rad * kDegPerRad * 1e9) / 1e9; }
+using detail::Num;
+constexpr detail::ParamChecks check("");
 
 }  // namespace
 
 void FilterParams::Validate() const {
-  RequirePositive("filter.min_depth_m", min_depth_m);
-  RequirePositive("filter.max_depth_m", max_depth_m);
+  check.Positive("filter.min_depth_m", min_depth_m);
+  check.Positive("filter.max_depth_m", max_depth_m);
   if (!(max_depth_m > min_depth_m)) {
-    Fail("filter.max_depth_m", Num(max_depth_m), "must be > filter.min_depth_m = " + Num(min_depth_m));
+    check.Fail("filter.max_depth_m", Num(max_depth_m),
+               "must be > filter.min_depth_m = " + Num(min_depth_m));
   }
-  RequirePositive("filter.sample_count", sample_count);
-  RequirePositive("filter.radius_m", radius_m);
-  RequireNonNegative("filter.radius_min_neighbors", radius_min_neighbors);
-  RequirePositive("filter.normal_radius_m", normal_radius_m);
-  RequirePositive("filter.plane_distance_m", plane_distance_m);
-  RequireIn("filter.plane_normal_weight", plane_normal_weight, 0.0, 1.0, "[0, 1]");
-  RequirePositive("filter.plane_max_iterations", plane_max_iterations);
-  RequireProbability("filter.plane_probability", plane_probability);
-  RequirePositive("filter.plane_min_inliers", plane_min_inliers);
-  RequireNonNegative("filter.plane_min_spread_m", plane_min_spread_m);
-  RequirePositive("filter.sample2_count", sample2_count);
-  RequirePositive("filter.radius2_m", radius2_m);
-  RequireNonNegative("filter.radius2_min_neighbors", radius2_min_neighbors);
-  RequirePositive("filter.sor_k", sor_k);
-  RequireNonNegative("filter.sor_std_mult", sor_std_mult);
+  check.Positive("filter.sample_count", sample_count);
+  check.Positive("filter.radius_m", radius_m);
+  check.NonNegative("filter.radius_min_neighbors", radius_min_neighbors);
+  check.Positive("filter.normal_radius_m", normal_radius_m);
+  check.Positive("filter.plane_distance_m", plane_distance_m);
+  check.In("filter.plane_normal_weight", plane_normal_weight, 0.0, 1.0, "[0, 1]");
+  check.Positive("filter.plane_max_iterations", plane_max_iterations);
+  check.Probability("filter.plane_probability", plane_probability);
+  check.Positive("filter.plane_min_inliers", plane_min_inliers);
+  check.NonNegative("filter.plane_min_spread_m", plane_min_spread_m);
+  check.Positive("filter.sample2_count", sample2_count);
+  check.Positive("filter.radius2_m", radius2_m);
+  check.NonNegative("filter.radius2_min_neighbors", radius2_min_neighbors);
+  check.Positive("filter.sor_k", sor_k);
+  check.NonNegative("filter.sor_std_mult", sor_std_mult);
 }
 
 void SegmentationParams::Validate() const {
-  RequirePositive("segmentation.neighbors", neighbors);
-  RequireIn("segmentation.smoothness_rad", smoothness_rad, 1e-6, 3.14159265358979323846 / 2,
+  check.Positive("segmentation.neighbors", neighbors);
+  check.In("segmentation.smoothness_rad", smoothness_rad, 1e-6, 3.14159265358979323846 / 2,
             "(0, pi/2]");
-  RequirePositive("segmentation.curvature_threshold", curvature_threshold);
-  RequirePositive("segmentation.min_cluster_size", min_cluster_size);
+  check.Positive("segmentation.curvature_threshold", curvature_threshold);
+  check.Positive("segmentation.min_cluster_size", min_cluster_size);
   if (max_cluster_size < min_cluster_size) {
-    Fail("segmentation.max_cluster_size", std::to_string(max_cluster_size),
-         "must be >= segmentation.min_cluster_size = " + std::to_string(min_cluster_size));
+    check.Fail("segmentation.max_cluster_size", std::to_string(max_cluster_size),
+               "must be >= segmentation.min_cluster_size = " + std::to_string(min_cluster_size));
   }
 }
 
 void FittingParams::Validate() const {
-  if (min_points < 3) Fail("fitting.min_points", std::to_string(min_points), "must be >= 3");
-  if (min_inliers < 2) Fail("fitting.min_inliers", std::to_string(min_inliers), "must be >= 2");
-  RequirePositive("fitting.max_iterations", max_iterations);
-  RequireProbability("fitting.probability", probability);
-  RequirePositive("fitting.radius_min_m", radius_min_m);
-  RequirePositive("fitting.radius_max_m", radius_max_m);
-  if (!(radius_max_m >= radius_min_m)) {
-    Fail("fitting.radius_max_m", Num(radius_max_m), "must be >= fitting.radius_min_m = " + Num(radius_min_m));
+  if (min_points < 3) check.Fail("fitting.min_points", std::to_string(min_points), "must be >= 3");
+  if (min_inliers < 2) {
+    check.Fail("fitting.min_inliers", std::to_string(min_inliers), "must be >= 2");
   }
-  RequirePositive("fitting.distance_m", distance_m);
-  RequireIn("fitting.normal_weight", normal_weight, 0.0, 1.0, "[0, 1]");
-  RequirePositive("fitting.clear_radius_m", clear_radius_m);
-  RequireNonNegative("fitting.clear_extension_m", clear_extension_m);
+  check.Positive("fitting.max_iterations", max_iterations);
+  check.Probability("fitting.probability", probability);
+  check.Positive("fitting.radius_min_m", radius_min_m);
+  check.Positive("fitting.radius_max_m", radius_max_m);
+  if (!(radius_max_m >= radius_min_m)) {
+    check.Fail("fitting.radius_max_m", Num(radius_max_m),
+               "must be >= fitting.radius_min_m = " + Num(radius_min_m));
+  }
+  check.Positive("fitting.distance_m", distance_m);
+  check.In("fitting.normal_weight", normal_weight, 0.0, 1.0, "[0, 1]");
+  check.Positive("fitting.clear_radius_m", clear_radius_m);
+  check.NonNegative("fitting.clear_extension_m", clear_extension_m);
 }
 
 void JoiningParams::Validate() const {
-  RequireNonNegative("joining.max_distance_m", max_distance_m);
-  RequireIn("joining.max_angle_rad", max_angle_rad, 0.0, 2 * 3.14159265358979323846, "[0, 2 pi]");
-  RequireNonNegative("joining.angle_weight_m_per_deg", angle_weight_m_per_deg);
-  RequireNonNegative("joining.close_distance_m", close_distance_m);
-  RequirePositive("joining.max_tube_length_m", max_tube_length_m);
-  RequirePositive("joining.visibility_radius_m", visibility_radius_m);
+  check.NonNegative("joining.max_distance_m", max_distance_m);
+  check.In("joining.max_angle_rad", max_angle_rad, 0.0, 2 * 3.14159265358979323846, "[0, 2 pi]");
+  check.NonNegative("joining.angle_weight_m_per_deg", angle_weight_m_per_deg);
+  check.NonNegative("joining.close_distance_m", close_distance_m);
+  check.Positive("joining.max_tube_length_m", max_tube_length_m);
+  check.Positive("joining.visibility_radius_m", visibility_radius_m);
 }
 
 void PaperParams::Validate() const {
-  RequireNonNegative("threads", threads);
+  check.NonNegative("threads", threads);
   filter.Validate();
   segmentation.Validate();
   fitting.Validate();
@@ -236,7 +207,7 @@ std::string PaperParamsToJsonText(const PaperParams& p) {
                     {"sor_std_mult", f.sor_std_mult}};
   const SegmentationParams& s = p.segmentation;
   root["segmentation"] = {{"neighbors", s.neighbors},
-                          {"smoothness_deg", ToDegrees(s.smoothness_rad)},
+                          {"smoothness_deg", detail::RoundedDegrees(s.smoothness_rad)},
                           {"curvature_threshold", s.curvature_threshold},
                           {"min_cluster_size", s.min_cluster_size},
                           {"max_cluster_size", s.max_cluster_size}};
@@ -254,7 +225,7 @@ std::string PaperParamsToJsonText(const PaperParams& p) {
                      {"optimize", c.optimize}};
   const JoiningParams& j = p.joining;
   root["joining"] = {{"max_distance_m", j.max_distance_m},
-                     {"max_angle_deg", ToDegrees(j.max_angle_rad)},
+                     {"max_angle_deg", detail::RoundedDegrees(j.max_angle_rad)},
                      {"angle_weight_m_per_deg", j.angle_weight_m_per_deg},
                      {"close_distance_m", j.close_distance_m},
                      {"max_tube_length_m", j.max_tube_length_m},

@@ -96,6 +96,15 @@ TEST(OrganizedParams, UnknownKeysAndBadValuesNameTheField) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("fitting.distance_m"), std::string::npos) << e.what();
   }
+  try {
+    OrganizedParamsFromJsonText(R"({"fitting": {"normal_angle_deg": 95}})", "p.json");
+    FAIL() << "normal angle of 95 degrees accepted";
+  } catch (const InputError& e) {
+    // The value is reported as the file wrote it, in degrees.
+    EXPECT_NE(std::string(e.what()).find("fitting.normal_angle_deg = 95: must be in (0°, 90°)"),
+              std::string::npos)
+        << e.what();
+  }
   EXPECT_THROW(OrganizedParamsFromJsonText(R"({"fallback": {"nonsense": 1}})", "p.json"),
                InputError);
   // Angles are typed in degrees.
