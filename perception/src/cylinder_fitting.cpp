@@ -53,7 +53,7 @@ std::vector<FittedCylinder> FitSegmentCylinders(const FilteredCloud& cloud,
     pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(model, params.distance_m);
     ransac.setMaxIterations(params.max_iterations);
     ransac.setProbability(params.probability);
-    if (!ransac.computeModel()) break;
+    if (!internal::ComputeModelQuietly(ransac)) break;
     pcl::Indices inliers;
     Eigen::VectorXf coefficients;
     ransac.getInliers(inliers);

@@ -151,7 +151,7 @@ Work RemovePlane(const Work& w, const FilterParams& p, unsigned seed, FilteredCl
   ransac.setProbability(p.plane_probability);
   pcl::Indices inliers;
   Eigen::VectorXf coefficients;
-  if (ransac.computeModel()) {
+  if (internal::ComputeModelQuietly(ransac)) {
     ransac.getInliers(inliers);
     ransac.getModelCoefficients(coefficients);
     Eigen::VectorXf refined;

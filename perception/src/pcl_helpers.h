@@ -2,8 +2,10 @@
 // Private to the perception library: conversions between tangle types and stock PCL types,
 // and a seedable RANSAC model. Only .cpp files include this (PCL stays off public headers).
 #include <cstdint>
+#include <mutex>
 #include <vector>
 
+#include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
@@ -24,6 +26,31 @@ class SeededModel : public Model {
     this->rng_alg_.seed(seed);
   }
 };
+
+/// A RANSAC that finds no model is an outcome the callers handle (no bin floor, no further
+/// cylinder), but PCL also prints it to stderr, where the CLI promises one error line at most.
+/// PCL's console level is process-global: the first of overlapping calls (threads) quiets it,
+/// the last restores it.
+template <typename Ransac>
+bool ComputeModelQuietly(Ransac& ransac) {
+  static std::mutex mutex;
+  static int depth = 0;
+  static pcl::console::VERBOSITY_LEVEL saved = pcl::console::L_INFO;
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (depth++ == 0) {
+      saved = pcl::console::getVerbosityLevel();
+      pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
+    }
+  }
+  struct Restore {
+    ~Restore() {
+      const std::lock_guard<std::mutex> lock(mutex);
+      if (--depth == 0) pcl::console::setVerbosityLevel(saved);
+    }
+  } restore;
+  return ransac.computeModel();
+}
 
 /// 32-bit seed for PCL (RandomSample, boost::mt19937) of stage `index` of the perception stream.
 inline unsigned PclSeed(std::uint64_t seed, std::uint64_t index) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "tangle/perception/cylinder_fitting.h"
 #include "tangle/scenes/random.h"
@@ -63,6 +64,27 @@ TEST(FitCylinders, StraightCylinderIsRecovered) {
   EXPECT_LT((c.centre - 0.5 * (c.end0 + c.end1)).norm(), 1e-9);
   EXPECT_EQ(c.inlier_count, static_cast<int>(cyl[0].inliers.size()));
   EXPECT_GT(c.inlier_count, static_cast<int>(0.9 * seg.size()));
+}
+
+TEST(FitCylinders, AFlatPatchGivesNoCylinderAndPrintsNothing) {
+  // Parallel normals fix no cylinder axis: every RANSAC sample is degenerate and the fit
+  // ends without a model. That is an outcome, not an error: PCL must not print it.
+  FilteredCloud cloud;
+  std::vector<int> seg;
+  for (int i = 0; i < 40; ++i) {
+    for (int j = 0; j < 40; ++j) {
+      seg.push_back(static_cast<int>(cloud.points.size()));
+      cloud.points.push_back(Vec3f(0.002f * i, 0.002f * j, 0.85f));
+      cloud.normals.push_back(Vec3f(0, 0, -1));
+      cloud.curvature.push_back(0.0f);
+      cloud.input_indices.push_back(static_cast<int>(cloud.input_indices.size()));
+    }
+  }
+  testing::internal::CaptureStderr();
+  const auto cyl = FitCylinders(cloud, {seg}, FittingParams{}, /*seed=*/5);
+  const std::string printed = testing::internal::GetCapturedStderr();
+  EXPECT_TRUE(cyl.empty());
+  EXPECT_EQ(printed, "");
 }
 
 TEST(FitCylinders, TwoLegsGiveTwoCylindersWithoutSharedPoints) {
