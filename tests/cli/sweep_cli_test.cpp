@@ -144,12 +144,16 @@ TEST_F(SweepCli, BadSweepFilesNameFileKeyAndValue) {
   EXPECT_FALSE(fs::exists(root_ / "o")) << "nothing is written for a bad sweep file";
   // The shipped sweeps are valid (checked without running them: an unknown flag value fails
   // only after the file was accepted).
-  for (const char* s : {"noise.json", "tube_count.json", "noise_resolution.json"}) {
-    const RunResult r = RunTangle("sweep " + (fs::path(TANGLE_SOURCE_DIR) / "scenes" / "sweeps" / s).string() +
-                                  " --threads -1 -o " + (root_ / "o2").string());
+  int shipped = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(TANGLE_SOURCE_DIR) / "scenes" / "sweeps")) {
+    if (entry.path().extension() != ".json") continue;
+    ++shipped;
+    const RunResult r = RunTangle("sweep " + entry.path().string() + " --threads -1 -o " +
+                                  (root_ / "o2").string());
     EXPECT_EQ(r.exit_code, 2) << r.output;
-    EXPECT_NE(r.output.find("--threads"), std::string::npos) << s << ": " << r.output;
+    EXPECT_NE(r.output.find("--threads"), std::string::npos) << entry.path() << ": " << r.output;
   }
+  EXPECT_GE(shipped, 4);  // noise, noise_organized, tube_count, noise_resolution
 }
 
 }  // namespace
