@@ -150,10 +150,11 @@ FrameSetup MakeFrameSetup(const SensorSpec& sensor) {
 // Tubes are rendered exactly as the union of capsules of the physics model (DESIGN §4): each
 // segment's capsule is one primitive of an Embree user geometry (one geometry per tube), with
 // its bounding box for the BVH and a callback that intersects the ray with the capsule itself
-// in double precision. The bin is a triangle mesh in the same scene. A camera ray keeps, per
-// lane, the nearest capsule entry found so far (best_t); the committed tfar is that entry
-// rounded up to float, so traversal visits every box that could still hold a nearer entry and
-// ends with the exact first entry into the union of all capsules and the bin.
+// in double precision; the bin's five boxes are one more user geometry (BinBoxes). A camera
+// ray keeps, per lane, the nearest hit found so far (best_t); the committed tfar is that hit
+// rounded up to float, so traversal visits every box that could still hold a nearer hit and
+// ends with the exact first entry into the union of all capsules and the bin. Embree only
+// culls boxes (conservatively, see kBoxPadding_m): every number of a frame is computed here.
 // Measured here (sensor_bench, 30 tubes, 1920 x 1200, projector pass and noise, 1 thread,
 // CPU per frame): 0.33 s, where triangle shells (a 12-sided prism around each capsule whose
 // hits an exact-capsule filter checked) took 0.55 s, most of it in the filter calls; Embree's
@@ -199,10 +200,9 @@ struct TubeContext {
   alignas(64) double dir_x[kLanes];
   alignas(64) double dir_y[kLanes];
   alignas(64) double dir_z[kLanes];
-  // Camera rays: the nearest capsule entry so far; a bin hit (geometry bin_geometry, a
-  // plain triangle mesh) lowers only the ray's tfar.
+  // Camera rays: the nearest hit so far (capsule entry or bin face), exact; the ray's tfar is
+  // this rounded up to float.
   double best_t[kLanes];
-  unsigned bin_geometry = RTC_INVALID_GEOMETRY_ID;
   // Shadow rays: the capsule the ray starts on. A ray leaving a convex capsule towards a
   // projector its surface faces cannot enter it again, so it is not tested.
   unsigned start_geometry[kLanes];
@@ -363,13 +363,37 @@ void CapsuleBounds(const RTCBoundsFunctionArguments* args) {
   b->upper_z = std::nextafter(static_cast<float>(hi.z()), inf);
 }
 
+// Makes t (exact, double) the hit of lane i (ray id `id`) if it is the nearest so far. Ties
+// (two capsules of a joint entered through their common ball, a tube resting on the floor)
+// go to the lower (geometry, primitive), so the result does not depend on the traversal
+// order. Returns whether t was committed.
+bool CommitNearest(const RTCIntersectFunctionNArguments* args, unsigned i, unsigned id,
+                   double t) {
+  auto* context = reinterpret_cast<TubeContext*>(args->context);
+  const unsigned n = args->N;
+  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
+  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
+  double& best = context->best_t[id];
+  const unsigned g = RTCHitN_geomID(hit, n, i);
+  if (!(t < best) &&
+      !(t == best && g != RTC_INVALID_GEOMETRY_ID &&
+        (args->geomID < g || (args->geomID == g && args->primID < RTCHitN_primID(hit, n, i))))) {
+    return false;
+  }
+  best = t;
+  RTCRayN_tfar(ray, n, i) = FloatAtLeast(t);
+  RTCHitN_geomID(hit, n, i) = args->geomID;
+  RTCHitN_primID(hit, n, i) = args->primID;
+  RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+  return true;
+}
+
 void CapsuleIntersect(const RTCIntersectFunctionNArguments* args) {
   const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TubeContext*>(args->context);
   const Capsule& c = tube->segments[args->primID];
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
-  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   unsigned ids[kLanes];
   for (unsigned i = 0; i < n; ++i) {
     ids[i] = args->valid[i] == -1 ? RTCRayN_id(ray, n, i) : 0;  // inactive lanes: any data
@@ -386,24 +410,8 @@ void CapsuleIntersect(const RTCIntersectFunctionNArguments* args) {
       }
       continue;
     }
-    double& best = context->best_t[ids[i]];
-    const unsigned g = RTCHitN_geomID(hit, n, i);
-    const bool capsule_hit = g != RTC_INVALID_GEOMETRY_ID && g != context->bin_geometry;
-    const double nearest = capsule_hit ? best : static_cast<double>(RTCRayN_tfar(ray, n, i));
-    // Ties (two capsules of a joint entered through their common ball) go to the lower
-    // (tube, segment), so the result does not depend on the traversal order; the bin keeps
-    // its ties.
-    if (!(t < nearest) &&
-        !(t == nearest && capsule_hit &&
-          (args->geomID < g || (args->geomID == g && args->primID < RTCHitN_primID(hit, n, i))))) {
-      continue;
-    }
-    best = t;
-    RTCRayN_tfar(ray, n, i) = FloatAtLeast(t);
     // Only the ids: depth and normal come from the capsule itself (CastBlock).
-    RTCHitN_geomID(hit, n, i) = args->geomID;
-    RTCHitN_primID(hit, n, i) = args->primID;
-    RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+    CommitNearest(args, i, ids[i], t);
   }
 }
 
@@ -617,7 +625,6 @@ void CastBlock(RTCScene scene, unsigned bin_geometry,
                const std::vector<const TubeCapsules*>& tubes, const FrameSetup& f, int bx,
                int by, BlockResult* out) {
   CameraPacket camera(f, bx, by, out);
-  camera.context.bin_geometry = bin_geometry;
   RTCRayHit16& rh = camera.rh;
   rtcIntersect16(camera.valid, scene, &camera.context.base, &rh);
 
@@ -630,12 +637,11 @@ void CastBlock(RTCScene scene, unsigned bin_geometry,
     double t = 0.0;
     Vec3 n;
     unsigned start_geometry = RTC_INVALID_GEOMETRY_ID, start_segment = RTC_INVALID_GEOMETRY_ID;
+    t = camera.context.best_t[lane];
     if (g == bin_geometry) {
-      t = rh.ray.tfar[lane];
       n = Vec3(rh.hit.Ng_x[lane], rh.hit.Ng_y[lane], rh.hit.Ng_z[lane]);
       out->label[lane] = kLabelBin;
     } else {
-      t = camera.context.best_t[lane];
       start_geometry = g;
       start_segment = rh.hit.primID[lane];
       n = CapsuleNormal(tubes[g]->segments[start_segment], f.camera_world + t * d);
@@ -699,47 +705,120 @@ void CountAloneBlock(RTCScene tubes_scene, const std::vector<const TubeCapsules*
   flush();
 }
 
-Eigen::Vector3f BoxCorner(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, int i) {
-  return {(i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z()};
+// The bin as five axis-aligned boxes (DESIGN §3: inside floor top at z = 0), one Embree user
+// geometry whose callbacks intersect the boxes in double precision like the capsules. So no
+// depth, normal or shadow of a frame comes from Embree's float kernels, which Embree picks by
+// CPU: a frame is the same bytes on any x86-64 CPU, not only for any thread count.
+struct BinBoxes {
+  std::array<std::array<Vec3, 2>, 5> boxes;  // lower, upper corner
+
+  explicit BinBoxes(const Bin& bin) {
+    const double hl = bin.length_m / 2, hw = bin.width_m / 2, t = bin.wall_thickness_m;
+    const double ft = bin.floor_thickness_m, h = bin.height_m;
+    boxes = {{
+        {Vec3(-hl - t, -hw - t, -ft), Vec3(hl + t, hw + t, 0.0)},  // floor slab
+        {Vec3(-hl - t, hw, 0.0), Vec3(hl + t, hw + t, h)},         // wall at +y
+        {Vec3(-hl - t, -hw - t, 0.0), Vec3(hl + t, -hw, h)},       // wall at -y
+        {Vec3(hl, -hw, 0.0), Vec3(hl + t, hw, h)},                 // wall at +x
+        {Vec3(-hl - t, -hw, 0.0), Vec3(-hl, hw, h)},               // wall at -x
+    }};
+  }
+};
+
+// Where o + t d is inside box [lo, hi] (slab test): t in [t_in, t_out], empty when
+// t_in > t_out; `axis` is the axis of the face it enters through (lowest axis on ties).
+struct SlabSpan {
+  double t_in = -std::numeric_limits<double>::infinity();
+  double t_out = std::numeric_limits<double>::infinity();
+  int axis = -1;
+};
+
+SlabSpan Slabs(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi) {
+  SlabSpan span;
+  for (int k = 0; k < 3; ++k) {
+    if (d[k] == 0.0) {
+      if (o[k] < lo[k] || o[k] > hi[k]) span.t_in = std::numeric_limits<double>::infinity();
+      continue;
+    }
+    double t0 = (lo[k] - o[k]) / d[k], t1 = (hi[k] - o[k]) / d[k];
+    if (t0 > t1) std::swap(t0, t1);
+    if (t0 > span.t_in) {
+      span.t_in = t0;
+      span.axis = k;
+    }
+    span.t_out = std::min(span.t_out, t1);
+  }
+  return span;
 }
 
-// The bin as one triangle mesh of five boxes (DESIGN §3: inside floor top at z = 0).
-unsigned AddBinGeometry(RTCDevice device, RTCScene scene, const Bin& bin) {
-  const float hl = static_cast<float>(bin.length_m / 2);
-  const float hw = static_cast<float>(bin.width_m / 2);
-  const float t = static_cast<float>(bin.wall_thickness_m);
-  const float ft = static_cast<float>(bin.floor_thickness_m);
-  const float h = static_cast<float>(bin.height_m);
-  using V = Eigen::Vector3f;
-  const std::array<std::array<V, 2>, 5> boxes = {{
-      {V(-hl - t, -hw - t, -ft), V(hl + t, hw + t, 0.0f)},  // floor slab
-      {V(-hl - t, hw, 0.0f), V(hl + t, hw + t, h)},         // wall at +y
-      {V(-hl - t, -hw - t, 0.0f), V(hl + t, -hw, h)},       // wall at -y
-      {V(hl, -hw, 0.0f), V(hl + t, hw, h)},                 // wall at +x
-      {V(-hl - t, -hw, 0.0f), V(-hl, hw, h)},               // wall at -x
-  }};
-  // Faces of a box by corner index (bit 0 x, bit 1 y, bit 2 z); two triangles each.
-  static constexpr int kFaces[6][4] = {{0, 2, 6, 4}, {1, 5, 7, 3}, {0, 4, 5, 1},
-                                       {2, 3, 7, 6}, {0, 1, 3, 2}, {4, 6, 7, 5}};
-  RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
-      geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), 8 * boxes.size()));
-  auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-      geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
-      12 * boxes.size()));
-  for (std::size_t b = 0; b < boxes.size(); ++b) {
-    for (int c = 0; c < 8; ++c) {
-      const V p = BoxCorner(boxes[b][0], boxes[b][1], c);
-      std::memcpy(vertices + 3 * (8 * b + c), p.data(), 3 * sizeof(float));
+void BinBounds(const RTCBoundsFunctionArguments* args) {
+  const auto* bin = static_cast<const BinBoxes*>(args->geometryUserPtr);
+  const auto& box = bin->boxes[args->primID];
+  const float inf = std::numeric_limits<float>::infinity();
+  RTCBounds* b = args->bounds_o;
+  b->lower_x = std::nextafter(static_cast<float>(box[0].x() - kBoxPadding_m), -inf);
+  b->lower_y = std::nextafter(static_cast<float>(box[0].y() - kBoxPadding_m), -inf);
+  b->lower_z = std::nextafter(static_cast<float>(box[0].z() - kBoxPadding_m), -inf);
+  b->upper_x = std::nextafter(static_cast<float>(box[1].x() + kBoxPadding_m), inf);
+  b->upper_y = std::nextafter(static_cast<float>(box[1].y() + kBoxPadding_m), inf);
+  b->upper_z = std::nextafter(static_cast<float>(box[1].z() + kBoxPadding_m), inf);
+}
+
+// Camera rays: the entry into the box (the camera is outside the bin's walls and floor), with
+// the face normal as the hit's Ng.
+void BinIntersect(const RTCIntersectFunctionNArguments* args) {
+  const auto* bin = static_cast<const BinBoxes*>(args->geometryUserPtr);
+  const auto* context = reinterpret_cast<const TubeContext*>(args->context);
+  const auto& box = bin->boxes[args->primID];
+  const unsigned n = args->N;
+  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
+  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
+  for (unsigned i = 0; i < n; ++i) {
+    if (args->valid[i] != -1) continue;
+    const unsigned id = RTCRayN_id(ray, n, i);
+    const Vec3 d(context->dir_x[id], context->dir_y[id], context->dir_z[id]);
+    const SlabSpan span = Slabs(context->origin, d, box[0], box[1]);
+    if (span.axis < 0 || !(span.t_in <= span.t_out) || span.t_in < 0.0) continue;
+    if (!CommitNearest(args, i, id, span.t_in)) continue;
+    float normal[3] = {0.0f, 0.0f, 0.0f};
+    normal[span.axis] = d[span.axis] > 0.0 ? -1.0f : 1.0f;
+    RTCHitN_Ng_x(hit, n, i) = normal[0];
+    RTCHitN_Ng_y(hit, n, i) = normal[1];
+    RTCHitN_Ng_z(hit, n, i) = normal[2];
+  }
+}
+
+// Shadow rays: whether the segment from the projector to the ray's start point meets the box
+// (touching counts). The start point is kShadowOffset_m off the surface towards the
+// projector, so outside the box it lies on, and a segment between two points outside a box
+// may still cross it (a wall between a floor point and the projector).
+void BinOccluded(const RTCOccludedFunctionNArguments* args) {
+  const auto* bin = static_cast<const BinBoxes*>(args->geometryUserPtr);
+  const auto* context = reinterpret_cast<const TubeContext*>(args->context);
+  const auto& box = bin->boxes[args->primID];
+  const unsigned n = args->N;
+  for (unsigned i = 0; i < n; ++i) {
+    if (args->valid[i] != -1) continue;
+    const unsigned id = RTCRayN_id(args->ray, n, i);
+    if (context->only_geometry[id] != RTC_INVALID_GEOMETRY_ID &&
+        context->only_geometry[id] != args->geomID) {
+      continue;
     }
-    for (int face = 0; face < 6; ++face) {
-      const unsigned base = static_cast<unsigned>(8 * b);
-      unsigned* tri = indices + 3 * (12 * b + 2 * face);
-      const int* q = kFaces[face];
-      tri[0] = base + q[0]; tri[1] = base + q[1]; tri[2] = base + q[2];
-      tri[3] = base + q[0]; tri[4] = base + q[2]; tri[5] = base + q[3];
+    const Vec3 d(context->dir_x[id], context->dir_y[id], context->dir_z[id]);
+    const SlabSpan span = Slabs(context->origin, d, box[0], box[1]);
+    if (span.t_in <= span.t_out && span.t_out >= 0.0 && span.t_in <= 1.0) {
+      RTCRayN_tfar(args->ray, n, i) = -std::numeric_limits<float>::infinity();
     }
   }
+}
+
+unsigned AddBinGeometry(RTCDevice device, RTCScene scene, const BinBoxes& bin) {
+  RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+  rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned>(bin.boxes.size()));
+  rtcSetGeometryUserData(geometry, const_cast<BinBoxes*>(&bin));
+  rtcSetGeometryBoundsFunction(geometry, BinBounds, nullptr);
+  rtcSetGeometryIntersectFunction(geometry, BinIntersect);
+  rtcSetGeometryOccludedFunction(geometry, BinOccluded);
   rtcCommitGeometry(geometry);
   const unsigned id = rtcAttachGeometry(scene, geometry);
   rtcReleaseGeometry(geometry);
@@ -874,6 +953,7 @@ struct SensorSimulator::Impl {
   std::vector<const TubeCapsules*> tube_of_geometry;
   RTCScene tubes_scene = nullptr;  // the tubes without the bin (visibility pass)
   Bin bin;
+  std::unique_ptr<BinBoxes> bin_boxes;  // user data of the bin geometry
   bool committed = false;
 
   ~Impl() {
@@ -883,7 +963,8 @@ struct SensorSimulator::Impl {
   }
 };
 
-SensorSimulator::SensorSimulator(const GroundTruth& scene) : impl_(std::make_unique<Impl>()) {
+SensorSimulator::SensorSimulator(const GroundTruth& scene, const std::string& embree_config)
+    : impl_(std::make_unique<Impl>()) {
   scene.bin.Validate("bin");
   if (scene.tubes.size() > static_cast<std::size_t>(kMaxLabels - kLabelFirstTube)) {
     throw InputError("tubes: " + std::to_string(scene.tubes.size()) +
@@ -891,7 +972,7 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene) : impl_(std::make_uni
   }
   Impl& im = *impl_;
   im.bin = scene.bin;
-  im.device = rtcNewDevice(nullptr);
+  im.device = rtcNewDevice(embree_config.empty() ? nullptr : embree_config.c_str());
   if (!im.device) throw std::runtime_error("SensorSimulator: rtcNewDevice failed");
   im.scene = rtcNewScene(im.device);
   rtcSetSceneFlags(im.scene, RTC_SCENE_FLAG_ROBUST);
@@ -908,7 +989,8 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene) : impl_(std::make_uni
     im.tube_of_geometry.push_back(capsules);
     AddTubeCapsules(im.device, im.tubes_scene, *capsules);
   }
-  im.bin_geometry = AddBinGeometry(im.device, im.scene, scene.bin);
+  im.bin_boxes = std::make_unique<BinBoxes>(scene.bin);
+  im.bin_geometry = AddBinGeometry(im.device, im.scene, *im.bin_boxes);
   EmbreeErrorToException(im.device, "scene construction");
 }
 

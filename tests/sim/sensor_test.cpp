@@ -515,6 +515,25 @@ TEST(SensorDeterminism, OneAndTwoThreadsGiveByteIdenticalFrames) {
   EXPECT_EQ(one.labels, two.labels);
 }
 
+TEST(SensorDeterminism, FramesDoNotDependOnEmbreesCpuKernels) {
+  // Embree picks SSE, AVX2 or AVX-512 kernels by CPU (here forced to SSE4.2, 4-wide packets);
+  // a dataset sharded over a cluster of mixed CPUs must still be the same bytes. Tubes, bin
+  // walls and floor, projector shadows and noise are all in this frame.
+  const GroundTruth truth = ThreeTubeScene();
+  SensorSimulator native(truth), sse(truth, "isa=sse4.2");
+  native.Commit();
+  sse.Commit();
+  const SensorSpec sensor = ZividSensor(0.85);
+  const Capture a = native.Render(sensor, 7), b = sse.Render(sensor, 7);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(std::memcmp(a.points.data(), b.points.data(), a.size() * sizeof(Vec3f)), 0);
+  EXPECT_EQ(std::memcmp(a.depth_m.data(), b.depth_m.data(), a.size() * sizeof(float)), 0);
+  EXPECT_EQ(std::memcmp(a.depth_exact_m.data(), b.depth_exact_m.data(), a.size() * sizeof(float)),
+            0);
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(native.UnoccludedPixelCounts(sensor), sse.UnoccludedPixelCounts(sensor));
+}
+
 TEST(SensorInput, RejectsBadIntrinsicsAndPoses) {
   GroundTruth truth;
   truth.bin = Bin();

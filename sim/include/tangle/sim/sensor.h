@@ -32,6 +32,7 @@
 // sensor and the seed — not on the thread count or the tiling.
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "tangle/scenes/bin.h"
@@ -92,8 +93,10 @@ class SensorSimulator {
  public:
   /// Takes the bin and tubes of `scene` (tubes in the world frame via T_world_tube).
   /// Throws InputError when the bin or a tube is invalid, or there are more tubes than labels
-  /// (65533). Call Commit() before rendering.
-  explicit SensorSimulator(const GroundTruth& scene);
+  /// (65533). Call Commit() before rendering. `embree_config` is passed to rtcNewDevice
+  /// (e.g. "isa=sse4.2" to pin Embree's CPU kernels); frames do not depend on it, as Embree
+  /// only culls bounding boxes and every hit is computed in double precision by tangle.
+  explicit SensorSimulator(const GroundTruth& scene, const std::string& embree_config = {});
   ~SensorSimulator();
   SensorSimulator(SensorSimulator&&) noexcept;
   SensorSimulator& operator=(SensorSimulator&&) noexcept;
