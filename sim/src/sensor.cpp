@@ -812,31 +812,32 @@ void BinOccluded(const RTCOccludedFunctionNArguments* args) {
   }
 }
 
-unsigned AddBinGeometry(RTCDevice device, RTCScene scene, const BinBoxes& bin) {
+// An Embree user geometry of `count` primitives whose callbacks get `data`; returns its id.
+unsigned AddUserGeometry(RTCDevice device, RTCScene scene, std::size_t count, const void* data,
+                         RTCBoundsFunction bounds, RTCIntersectFunctionN intersect,
+                         RTCOccludedFunctionN occluded) {
   RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-  rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned>(bin.boxes.size()));
-  rtcSetGeometryUserData(geometry, const_cast<BinBoxes*>(&bin));
-  rtcSetGeometryBoundsFunction(geometry, BinBounds, nullptr);
-  rtcSetGeometryIntersectFunction(geometry, BinIntersect);
-  rtcSetGeometryOccludedFunction(geometry, BinOccluded);
+  rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned>(count));
+  rtcSetGeometryUserData(geometry, const_cast<void*>(data));
+  rtcSetGeometryBoundsFunction(geometry, bounds, nullptr);
+  rtcSetGeometryIntersectFunction(geometry, intersect);
+  rtcSetGeometryOccludedFunction(geometry, occluded);
   rtcCommitGeometry(geometry);
   const unsigned id = rtcAttachGeometry(scene, geometry);
   rtcReleaseGeometry(geometry);
   return id;
 }
 
+// `bin` must outlive the scene.
+unsigned AddBinGeometry(RTCDevice device, RTCScene scene, const BinBoxes& bin) {
+  return AddUserGeometry(device, scene, bin.boxes.size(), &bin, BinBounds, BinIntersect,
+                         BinOccluded);
+}
+
 // The capsules of a tube as one Embree user geometry; `tube` must outlive the scene.
 unsigned AddTubeCapsules(RTCDevice device, RTCScene scene, const TubeCapsules& tube) {
-  RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-  rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned>(tube.segments.size()));
-  rtcSetGeometryUserData(geometry, const_cast<TubeCapsules*>(&tube));
-  rtcSetGeometryBoundsFunction(geometry, CapsuleBounds, nullptr);
-  rtcSetGeometryIntersectFunction(geometry, CapsuleIntersect);
-  rtcSetGeometryOccludedFunction(geometry, CapsuleOccluded);
-  rtcCommitGeometry(geometry);
-  const unsigned id = rtcAttachGeometry(scene, geometry);
-  rtcReleaseGeometry(geometry);
-  return id;
+  return AddUserGeometry(device, scene, tube.segments.size(), &tube, CapsuleBounds,
+                         CapsuleIntersect, CapsuleOccluded);
 }
 
 std::unique_ptr<TubeCapsules> MakeTubeCapsules(const TubeTruth& tube) {
