@@ -348,19 +348,22 @@ inline float FloatAtLeast(double t) {
   return f;
 }
 
+// The float box Embree culls with: [lo, hi] grown by kBoxPadding_m and rounded outwards.
+void SetPaddedBounds(const Vec3& lo, const Vec3& hi, RTCBounds* b) {
+  const float inf = std::numeric_limits<float>::infinity();
+  b->lower_x = std::nextafter(static_cast<float>(lo.x() - kBoxPadding_m), -inf);
+  b->lower_y = std::nextafter(static_cast<float>(lo.y() - kBoxPadding_m), -inf);
+  b->lower_z = std::nextafter(static_cast<float>(lo.z() - kBoxPadding_m), -inf);
+  b->upper_x = std::nextafter(static_cast<float>(hi.x() + kBoxPadding_m), inf);
+  b->upper_y = std::nextafter(static_cast<float>(hi.y() + kBoxPadding_m), inf);
+  b->upper_z = std::nextafter(static_cast<float>(hi.z() + kBoxPadding_m), inf);
+}
+
 void CapsuleBounds(const RTCBoundsFunctionArguments* args) {
   const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
   const Capsule& c = tube->segments[args->primID];
-  const Vec3 lo = c.a.cwiseMin(c.b).array() - (tube->radius_m + kBoxPadding_m);
-  const Vec3 hi = c.a.cwiseMax(c.b).array() + (tube->radius_m + kBoxPadding_m);
-  const float inf = std::numeric_limits<float>::infinity();
-  RTCBounds* b = args->bounds_o;
-  b->lower_x = std::nextafter(static_cast<float>(lo.x()), -inf);
-  b->lower_y = std::nextafter(static_cast<float>(lo.y()), -inf);
-  b->lower_z = std::nextafter(static_cast<float>(lo.z()), -inf);
-  b->upper_x = std::nextafter(static_cast<float>(hi.x()), inf);
-  b->upper_y = std::nextafter(static_cast<float>(hi.y()), inf);
-  b->upper_z = std::nextafter(static_cast<float>(hi.z()), inf);
+  SetPaddedBounds(c.a.cwiseMin(c.b).array() - tube->radius_m,
+                  c.a.cwiseMax(c.b).array() + tube->radius_m, args->bounds_o);
 }
 
 // Makes t (exact, double) the hit of lane i (ray id `id`) if it is the nearest so far. Ties
@@ -708,7 +711,7 @@ void CountAloneBlock(RTCScene tubes_scene, const std::vector<const TubeCapsules*
 // The bin as five axis-aligned boxes (DESIGN §3: inside floor top at z = 0), one Embree user
 // geometry whose callbacks intersect the boxes in double precision like the capsules. So no
 // depth, normal or shadow of a frame comes from Embree's float kernels, which Embree picks by
-// CPU: a frame is the same bytes on any x86-64 CPU, not only for any thread count.
+// CPU (SSE, AVX2, AVX-512): a frame does not depend on them, as it does not on the thread count.
 struct BinBoxes {
   std::array<std::array<Vec3, 2>, 5> boxes;  // lower, upper corner
 
@@ -754,14 +757,7 @@ SlabSpan Slabs(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi) {
 void BinBounds(const RTCBoundsFunctionArguments* args) {
   const auto* bin = static_cast<const BinBoxes*>(args->geometryUserPtr);
   const auto& box = bin->boxes[args->primID];
-  const float inf = std::numeric_limits<float>::infinity();
-  RTCBounds* b = args->bounds_o;
-  b->lower_x = std::nextafter(static_cast<float>(box[0].x() - kBoxPadding_m), -inf);
-  b->lower_y = std::nextafter(static_cast<float>(box[0].y() - kBoxPadding_m), -inf);
-  b->lower_z = std::nextafter(static_cast<float>(box[0].z() - kBoxPadding_m), -inf);
-  b->upper_x = std::nextafter(static_cast<float>(box[1].x() + kBoxPadding_m), inf);
-  b->upper_y = std::nextafter(static_cast<float>(box[1].y() + kBoxPadding_m), inf);
-  b->upper_z = std::nextafter(static_cast<float>(box[1].z() + kBoxPadding_m), inf);
+  SetPaddedBounds(box[0], box[1], args->bounds_o);
 }
 
 // Camera rays: the entry into the box (the camera is outside the bin's walls and floor), with
