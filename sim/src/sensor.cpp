@@ -188,6 +188,8 @@ struct TubeEntry {
   }
 };
 
+struct OriginTerms;
+
 // The rays of one packet in double precision, for the capsule callbacks (indexed by ray id).
 // All rays of a packet share their origin: camera rays start at the camera centre, and a
 // shadow ray is tested as the segment from the projector centre to the ray's start point (the
@@ -201,8 +203,12 @@ struct TubeContext {
   alignas(64) double dir_y[kLanes];
   alignas(64) double dir_z[kLanes];
   // Camera rays: the nearest hit so far (capsule entry or bin face), exact; the ray's tfar is
-  // this rounded up to float.
+  // this rounded up to float. Its geometry and primitive (RTC_INVALID_GEOMETRY_ID: none yet),
+  // and for a bin face the outward normal, as 1 + axis, negated for the face at the lower side.
   double best_t[kLanes];
+  unsigned best_geometry[kLanes];
+  unsigned best_primitive[kLanes];
+  int best_face[kLanes];
   // Shadow rays: the capsule the ray starts on. A ray leaving a convex capsule towards a
   // projector its surface faces cannot enter it again, so it is not tested.
   unsigned start_geometry[kLanes];
@@ -212,6 +218,8 @@ struct TubeContext {
   // Camera rays of the visibility pass: when set, every capsule entry along the ray is
   // recorded here and nothing is committed, so traversal runs the whole ray.
   std::vector<TubeEntry>* entries = nullptr;
+  // The OriginTerms of every capsule for `origin`: origin_terms[geometry][primitive].
+  const std::vector<OriginTerms>* origin_terms = nullptr;
 };
 
 // The terms of capsule c that depend only on the shared origin o.
@@ -235,6 +243,22 @@ OriginTerms MakeOriginTerms(const Vec3& o, const Capsule& c, double r) {
   return ot;
 }
 
+// The OriginTerms of every capsule of every tube for origin o, made once per frame: every ray
+// of a frame starts at the camera centre or (as tested) the projector centre.
+std::vector<std::vector<OriginTerms>> MakeOriginTable(
+    const Vec3& o, const std::vector<const TubeCapsules*>& tubes) {
+  std::vector<std::vector<OriginTerms>> table;
+  table.reserve(tubes.size());
+  for (const TubeCapsules* tube : tubes) {
+    std::vector<OriginTerms>& terms = table.emplace_back();
+    terms.reserve(tube->segments.size());
+    for (const Capsule& c : tube->segments) {
+      terms.push_back(MakeOriginTerms(o, c, tube->radius_m));
+    }
+  }
+  return table;
+}
+
 // Per-ray terms of o + t d against the infinite cylinder around the capsule's axis:
 // |perp(o + t d)|^2 - r^2 = A t^2 + 2 B t + C. disc = B^2 - A C < 0: the ray misses the
 // capsule (its balls lie inside that cylinder).
@@ -242,8 +266,9 @@ struct CylinderTerms {
   alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];
   alignas(64) double dw[kLanes], a[kLanes], b[kLanes], disc[kLanes];
 
-  void Compute(const TubeContext& context, const unsigned* ids, unsigned n, const Capsule& c,
-               const OriginTerms& ot) {
+  __attribute__((always_inline)) void Compute(const TubeContext& context, const unsigned* ids,
+                                              unsigned n, const Capsule& c,
+                                              const OriginTerms& ot) {
     for (unsigned i = 0; i < n; ++i) {
       dx[i] = context.dir_x[ids[i]];
       dy[i] = context.dir_y[ids[i]];
@@ -266,74 +291,101 @@ struct CylinderTerms {
   Vec3 Dir(unsigned i) const { return {dx[i], dy[i], dz[i]}; }
 };
 
-// Smaller root of A t^2 + 2 B t + C (disc = B^2 - A C >= 0), without cancellation.
-inline double SmallerRoot(double A, double B, double C, double disc) {
-  const double sq = std::sqrt(disc);
-  return B < 0.0 ? C / (sq - B) : (-B - sq) / A;
+// The entry t >= 0 of o + t d into the ball with centre e (o - e = oe, b = oe . d) and
+// c_ball = |oe|^2 - r^2, +inf if none: the smaller root of dd t^2 + 2 b t + c_ball, taken
+// without cancellation (c_ball / (q - b) for b < 0, else (-b - q) / dd, q = sqrt(b^2 - dd c)).
+inline __attribute__((always_inline)) double BallEntry(double b, double dd, double c_ball) {
+  const double disc = b * b - dd * c_ball;
+  const double q = std::sqrt(std::max(disc, 0.0));
+  const double t = (b < 0.0 ? c_ball : -b - q) / (b < 0.0 ? q - b : dd);
+  return (disc >= 0.0) & (t >= 0.0) ? t : std::numeric_limits<double>::infinity();
 }
 
-// Smallest t >= 0 at which o + t d enters capsule c (o outside it); +inf if none. The capsule
-// is convex, so the ray enters it once: on the lateral surface when the infinite cylinder's
-// entry lies between the nodes, else on the ball at that side (the end discs lie inside the
-// balls), or not at all.
-double CapsuleEntry(const CylinderTerms& ct, unsigned i, const Capsule& c, const OriginTerms& ot) {
+// The entry t >= 0 of each lane's ray o + t d into capsule c (o outside it), +inf if none,
+// into t[0..n). The capsule is convex, so a ray enters it once: on the lateral surface when
+// the infinite cylinder's entry lies between the nodes, else on the ball at that side (the end
+// discs lie inside the balls), or not at all. The lanes run without branches, selecting
+// operands before each square root and division, so that the compiler keeps them in SIMD
+// registers at two roots per lane; a ray along the axis (A = 0, which may enter either ball)
+// is redone on its own afterwards.
+inline __attribute__((always_inline)) void CapsuleEntries(const CylinderTerms& ct, unsigned n,
+                                                          const Capsule& c, const OriginTerms& ot,
+                                                          double* t) {
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  int ball = -1;  // both
-  if (ct.a[i] > 0.0) {
-    const double t = SmallerRoot(ct.a[i], ct.b[i], ot.c_cylinder, ct.disc[i]);
-    const double s = ot.ow + t * ct.dw[i];
-    if (s >= 0.0 && s <= c.length) return t >= 0.0 ? t : kInf;
-    ball = s < 0.0 ? 0 : 1;
+  const double cc = ot.c_cylinder, ow = ot.ow, length = c.length;
+  const double e0x = ot.oc[0].x(), e0y = ot.oc[0].y(), e0z = ot.oc[0].z(), c0 = ot.c_ball[0];
+  const double e1x = ot.oc[1].x(), e1y = ot.oc[1].y(), e1z = ot.oc[1].z(), c1 = ot.c_ball[1];
+  std::int64_t along_axis = 0;  // a count, as wide as a double lane, so the loop vectorizes
+  for (unsigned i = 0; i < n; ++i) {
+    const double A = ct.a[i], B = ct.b[i], disc = ct.disc[i];
+    // The infinite cylinder's entry, its smaller root as in BallEntry.
+    const double sq = std::sqrt(std::max(disc, 0.0));
+    const double t_side = (B < 0.0 ? cc : -B - sq) / (B < 0.0 ? sq - B : A);
+    const double s = ow + t_side * ct.dw[i];
+    const bool cylinder = A > 0.0;
+    const bool side = cylinder & (s >= 0.0) & (s <= length);
+    // Else the ball at the side the cylinder's entry lies past.
+    const bool low = s < 0.0;
+    const double ex = low ? e0x : e1x, ey = low ? e0y : e1y, ez = low ? e0z : e1z;
+    const double dx = ct.dx[i], dy = ct.dy[i], dz = ct.dz[i];
+    const double dd = dx * dx + dy * dy + dz * dz;
+    const double t_ball = BallEntry(ex * dx + ey * dy + ez * dz, dd, low ? c0 : c1);
+    const double t_capsule = side ? (t_side >= 0.0 ? t_side : kInf) : t_ball;
+    t[i] = disc < 0.0 ? kInf : t_capsule;
+    along_axis += !cylinder & (disc >= 0.0) ? 1 : 0;
   }
-  const Vec3 d = ct.Dir(i);
-  const double dd = d.squaredNorm();
-  double best = kInf;
-  for (int e = 0; e < 2; ++e) {
-    if (ball >= 0 && e != ball) continue;
-    const double bs = ot.oc[e].dot(d);
-    const double ds = bs * bs - dd * ot.c_ball[e];
-    if (ds < 0.0) continue;
-    const double t = SmallerRoot(dd, bs, ot.c_ball[e], ds);
-    if (t >= 0.0) best = std::min(best, t);
+  if (along_axis == 0) return;
+  for (unsigned i = 0; i < n; ++i) {
+    if (ct.a[i] > 0.0 || ct.disc[i] < 0.0) continue;
+    const double dx = ct.dx[i], dy = ct.dy[i], dz = ct.dz[i];
+    const double dd = dx * dx + dy * dy + dz * dz;
+    const double t0 = BallEntry(e0x * dx + e0y * dy + e0z * dz, dd, c0);
+    const double t1 = BallEntry(e1x * dx + e1y * dy + e1z * dz, dd, c1);
+    t[i] = t1 < t0 ? t1 : t0;
   }
-  return best;
 }
 
-// Whether the segment o + t d, t in [0, 1], meets capsule c (touching counts).
-bool SegmentMeetsCapsule(const CylinderTerms& ct, unsigned i, const Capsule& c,
-                         const OriginTerms& ot) {
-  // The part inside both the infinite cylinder and the slab between the nodes.
-  double lo = 0.0, hi = 1.0;
-  const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
-  if (A > 0.0) {
-    const double sq = std::sqrt(ct.disc[i]);
-    const double q = B < 0.0 ? sq - B : -B - sq;  // roots C / q and q / A, no cancellation
-    double t0 = ot.c_cylinder / q, t1 = q / A;
-    if (t0 > t1) std::swap(t0, t1);
-    lo = std::max(lo, t0);
-    hi = std::min(hi, t1);
-  } else if (ot.c_cylinder > 0.0) {
-    hi = -1.0;  // parallel to the axis, outside the cylinder
+// Whether the segment o + t d, t in [0, 1], of each lane meets capsule c (touching counts),
+// into meets[0..n) (0 or 1): the part inside both the infinite cylinder and the slab between
+// the nodes, else either ball. Branch-free like CapsuleEntries (bools combined with & and |:
+// the short-circuit forms are branches the vectorizer gives up on).
+inline __attribute__((always_inline)) void SegmentsMeetCapsule(const CylinderTerms& ct,
+                                                               unsigned n, const Capsule& c,
+                                                               const OriginTerms& ot,
+                                                               std::int64_t* meets) {
+  const double cc = ot.c_cylinder, ow = ot.ow, length = c.length;
+  // A segment parallel to the axis (A = 0) or across it (d . w = 0) lies wholly inside or
+  // wholly outside the cylinder or the slab: then the part is [0, 1] or empty (hi < 0).
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const double hi_parallel_cylinder = ot.c_cylinder > 0.0 ? -1.0 : kInf;
+  const double hi_parallel_slab = ot.ow < 0.0 || ot.ow > c.length ? -1.0 : kInf;
+  const double e0x = ot.oc[0].x(), e0y = ot.oc[0].y(), e0z = ot.oc[0].z(), c0 = ot.c_ball[0];
+  const double e1x = ot.oc[1].x(), e1y = ot.oc[1].y(), e1z = ot.oc[1].z(), c1 = ot.c_ball[1];
+  for (unsigned i = 0; i < n; ++i) {
+    const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i], disc = ct.disc[i];
+    const double sq = std::sqrt(std::max(disc, 0.0));
+    const double q = B < 0.0 ? sq - B : -B - sq;  // roots C / q and q / A
+    const double ta = cc / q, tb = q / A;
+    const double t_in = ta > tb ? tb : ta, t_out = ta > tb ? ta : tb;
+    const bool cylinder = A > 0.0;
+    double lo = cylinder ? std::max(0.0, t_in) : 0.0;
+    double hi = cylinder ? std::min(1.0, t_out) : std::min(1.0, hi_parallel_cylinder);
+    const double sa = -ow / dw, sb = (length - ow) / dw;
+    const double s_in = sa > sb ? sb : sa, s_out = sa > sb ? sa : sb;
+    const bool slab = dw != 0.0;
+    lo = slab ? std::max(lo, s_in) : lo;
+    hi = slab ? std::min(hi, s_out) : std::min(hi, hi_parallel_slab);
+    const double dx = ct.dx[i], dy = ct.dy[i], dz = ct.dz[i];
+    const double dd = dx * dx + dy * dy + dz * dz;
+    const double b0 = e0x * dx + e0y * dy + e0z * dz;
+    const double b1 = e1x * dx + e1y * dy + e1z * dz;
+    const double d0 = b0 * b0 - dd * c0, d1 = b1 * b1 - dd * c1;
+    const double q0 = std::sqrt(std::max(d0, 0.0)), q1 = std::sqrt(std::max(d1, 0.0));
+    // The ball's chord [t0, t1] meets [0, 1].
+    const bool ball0 = (d0 >= 0.0) & ((-b0 - q0) <= dd) & ((-b0 + q0) >= 0.0);
+    const bool ball1 = (d1 >= 0.0) & ((-b1 - q1) <= dd) & ((-b1 + q1) >= 0.0);
+    meets[i] = (disc >= 0.0) & ((lo <= hi) | ball0 | ball1);
   }
-  if (dw != 0.0) {
-    double s0 = -ot.ow / dw, s1 = (c.length - ot.ow) / dw;
-    if (s0 > s1) std::swap(s0, s1);
-    lo = std::max(lo, s0);
-    hi = std::min(hi, s1);
-  } else if (ot.ow < 0.0 || ot.ow > c.length) {
-    hi = -1.0;
-  }
-  if (lo <= hi) return true;
-  const Vec3 d = ct.Dir(i);
-  const double dd = d.squaredNorm();
-  for (int e = 0; e < 2; ++e) {
-    const double bs = ot.oc[e].dot(d);
-    const double ds = bs * bs - dd * ot.c_ball[e];
-    if (ds < 0.0) continue;
-    const double sq = std::sqrt(ds);
-    if ((-bs - sq) <= dd && (-bs + sq) >= 0.0) return true;  // [t0, t1] meets [0, 1]
-  }
-  return false;
 }
 
 // The smallest float >= t, for t >= 0 finite (the next float up is the next bit pattern).
@@ -370,28 +422,26 @@ void CapsuleBounds(const RTCBoundsFunctionArguments* args) {
 // (two capsules of a joint entered through their common ball, a tube resting on the floor)
 // go to the lower (geometry, primitive), so the result does not depend on the traversal
 // order. Returns whether t was committed.
-bool CommitNearest(const RTCIntersectFunctionNArguments* args, unsigned i, unsigned id,
-                   double t) {
+inline bool CommitNearest(const RTCIntersectFunctionNArguments* args, unsigned i, unsigned id,
+                          double t) {
   auto* context = reinterpret_cast<TubeContext*>(args->context);
-  const unsigned n = args->N;
-  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
-  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   double& best = context->best_t[id];
-  const unsigned g = RTCHitN_geomID(hit, n, i);
+  const unsigned g = context->best_geometry[id];
   if (!(t < best) &&
       !(t == best && g != RTC_INVALID_GEOMETRY_ID &&
-        (args->geomID < g || (args->geomID == g && args->primID < RTCHitN_primID(hit, n, i))))) {
+        (args->geomID < g ||
+         (args->geomID == g && args->primID < context->best_primitive[id])))) {
     return false;
   }
   best = t;
-  RTCRayN_tfar(ray, n, i) = FloatAtLeast(t);
-  RTCHitN_geomID(hit, n, i) = args->geomID;
-  RTCHitN_primID(hit, n, i) = args->primID;
-  RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+  RTCRayN_tfar(RTCRayHitN_RayN(args->rayhit, args->N), args->N, i) = FloatAtLeast(t);
+  context->best_geometry[id] = args->geomID;
+  context->best_primitive[id] = args->primID;
   return true;
 }
 
-void CapsuleIntersect(const RTCIntersectFunctionNArguments* args) {
+inline __attribute__((always_inline)) void CapsuleIntersectBody(
+    const RTCIntersectFunctionNArguments* args) {
   const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TubeContext*>(args->context);
   const Capsule& c = tube->segments[args->primID];
@@ -401,24 +451,24 @@ void CapsuleIntersect(const RTCIntersectFunctionNArguments* args) {
   for (unsigned i = 0; i < n; ++i) {
     ids[i] = args->valid[i] == -1 ? RTCRayN_id(ray, n, i) : 0;  // inactive lanes: any data
   }
-  const OriginTerms ot = MakeOriginTerms(context->origin, c, tube->radius_m);
+  const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
   ct.Compute(*context, ids, n, c, ot);
+  alignas(64) double t[kLanes];
+  CapsuleEntries(ct, n, c, ot, t);
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] != -1 || ct.disc[i] < 0.0) continue;
-    const double t = CapsuleEntry(ct, i, c, ot);
+    if (args->valid[i] != -1 || !(t[i] < std::numeric_limits<double>::infinity())) continue;
     if (context->entries) {
-      if (t < std::numeric_limits<double>::infinity()) {
-        context->entries->push_back({ids[i], args->geomID, args->primID, t});
-      }
-      continue;
+      context->entries->push_back({ids[i], args->geomID, args->primID, t[i]});
+    } else if (t[i] <= context->best_t[ids[i]]) {
+      // Only the ids: depth and normal come from the capsule itself (CastBlock).
+      CommitNearest(args, i, ids[i], t[i]);
     }
-    // Only the ids: depth and normal come from the capsule itself (CastBlock).
-    CommitNearest(args, i, ids[i], t);
   }
 }
 
-void CapsuleOccluded(const RTCOccludedFunctionNArguments* args) {
+inline __attribute__((always_inline)) void CapsuleOccludedBody(
+    const RTCOccludedFunctionNArguments* args) {
   const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
   const auto* context = reinterpret_cast<const TubeContext*>(args->context);
   const Capsule& c = tube->segments[args->primID];
@@ -431,11 +481,13 @@ void CapsuleOccluded(const RTCOccludedFunctionNArguments* args) {
     any |= args->valid[i] == -1 && (only == RTC_INVALID_GEOMETRY_ID || only == args->geomID);
   }
   if (!any) return;
-  const OriginTerms ot = MakeOriginTerms(context->origin, c, tube->radius_m);
+  const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
   ct.Compute(*context, ids, n, c, ot);
+  alignas(64) std::int64_t meets[kLanes];  // as wide as a double: one SIMD lane each
+  SegmentsMeetCapsule(ct, n, c, ot, meets);
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] != -1 || ct.disc[i] < 0.0) continue;
+    if (args->valid[i] != -1 || !meets[i]) continue;
     const unsigned id = ids[i];
     if ((context->start_geometry[id] == args->geomID &&
          context->start_segment[id] == args->primID) ||
@@ -443,10 +495,70 @@ void CapsuleOccluded(const RTCOccludedFunctionNArguments* args) {
          context->only_geometry[id] != args->geomID)) {
       continue;
     }
-    if (SegmentMeetsCapsule(ct, i, c, ot)) {
-      RTCRayN_tfar(args->ray, n, i) = -std::numeric_limits<float>::infinity();
-    }
+    RTCRayN_tfar(args->ray, n, i) = -std::numeric_limits<float>::infinity();
   }
+}
+
+void CapsuleIntersectBaseline(const RTCIntersectFunctionNArguments* args) {
+  CapsuleIntersectBody(args);
+}
+void CapsuleOccludedBaseline(const RTCOccludedFunctionNArguments* args) {
+  CapsuleOccludedBody(args);
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define TANGLE_X86_KERNELS 1
+// The capsule callbacks compiled for three instruction sets: the lane loops above then run 8,
+// 4 or 2 rays per instruction. They compute the same bits: every lane is the same sequence of
+// IEEE-rounded operations (no FMA contraction, see sim/CMakeLists.txt, and no reassociation),
+// whatever the vector width. SensorDeterminism.FramesDoNotDependOnTheCpuKernels compares
+// whole frames across the three; it cannot see a difference that every float output rounds
+// away (with FMA contraction allowed it still passed), so the guarantee is the build flags.
+__attribute__((target("avx512f"))) void CapsuleIntersectAvx512(
+    const RTCIntersectFunctionNArguments* args) {
+  CapsuleIntersectBody(args);
+}
+__attribute__((target("avx512f"))) void CapsuleOccludedAvx512(
+    const RTCOccludedFunctionNArguments* args) {
+  CapsuleOccludedBody(args);
+}
+__attribute__((target("avx2"))) void CapsuleIntersectAvx2(
+    const RTCIntersectFunctionNArguments* args) {
+  CapsuleIntersectBody(args);
+}
+__attribute__((target("avx2"))) void CapsuleOccludedAvx2(
+    const RTCOccludedFunctionNArguments* args) {
+  CapsuleOccludedBody(args);
+}
+#endif
+
+struct CapsuleKernels {
+  RTCIntersectFunctionN intersect;
+  RTCOccludedFunctionN occluded;
+  const char* isa;
+};
+
+// The widest kernels this CPU runs, capped by an "isa=" pin in the Embree configuration
+// (sse2 / sse4.2 / avx: baseline, avx2: AVX2), so that pinning Embree's kernels pins tangle's.
+CapsuleKernels ChooseCapsuleKernels(const std::string& embree_config) {
+  std::string isa;
+  const std::size_t at = embree_config.find("isa=");
+  if (at != std::string::npos) {
+    const std::size_t begin = at + 4;
+    isa = embree_config.substr(begin, embree_config.find_first_of(", ", begin) - begin);
+  }
+#ifdef TANGLE_X86_KERNELS
+  const bool pinned = !isa.empty();
+  const bool avx512_allowed = !pinned || isa.find("avx512") != std::string::npos;
+  __builtin_cpu_init();
+  if (avx512_allowed && __builtin_cpu_supports("avx512f")) {
+    return {CapsuleIntersectAvx512, CapsuleOccludedAvx512, "avx512f"};
+  }
+  if ((avx512_allowed || isa == "avx2") && __builtin_cpu_supports("avx2")) {
+    return {CapsuleIntersectAvx2, CapsuleOccludedAvx2, "avx2"};
+  }
+#endif
+  return {CapsuleIntersectBaseline, CapsuleOccludedBaseline, "baseline"};
 }
 
 struct BlockResult {
@@ -461,18 +573,36 @@ struct BlockResult {
   int shadow_rays = 0;
 };
 
-// The camera rays of pixel block (bx, by) as a packet.
+// The camera rays of one pixel block as a packet. Made once per task: Aim sets the rays of
+// each block, the fields that are the same for every ray of the frame are set here.
 struct CameraPacket {
   alignas(64) int valid[kLanes];
   alignas(64) RTCRayHit16 rh;
   std::array<Vec3, kLanes> dir_world;
   TubeContext context;
 
-  CameraPacket(const FrameSetup& f, int bx, int by, BlockResult* out) {
-    const CameraIntrinsics& in = f.intrinsics;
+  // `camera_terms`: MakeOriginTable for the camera centre.
+  CameraPacket(const FrameSetup& f, const std::vector<std::vector<OriginTerms>>& camera_terms) {
     rtcInitIntersectContext(&context.base);
+    context.origin_terms = camera_terms.data();
     context.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     context.origin = f.camera_world;
+    for (int lane = 0; lane < kLanes; ++lane) {
+      rh.ray.org_x[lane] = static_cast<float>(f.camera_world.x());
+      rh.ray.org_y[lane] = static_cast<float>(f.camera_world.y());
+      rh.ray.org_z[lane] = static_cast<float>(f.camera_world.z());
+      rh.ray.time[lane] = 0.0f;
+      rh.ray.mask[lane] = 0xFFFFFFFFu;
+      rh.ray.id[lane] = static_cast<unsigned>(lane);
+      rh.ray.flags[lane] = 0;
+      rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+    }
+  }
+
+  // The rays of pixel block (bx, by); `out` (may be null) gets their pixels and empty results.
+  void Aim(const FrameSetup& f, int bx, int by, BlockResult* out) {
+    const CameraIntrinsics& in = f.intrinsics;
     for (int lane = 0; lane < kLanes; ++lane) {
       const int u = bx * kBlock + lane % kBlock;
       const int v = by * kBlock + lane / kBlock;
@@ -488,13 +618,11 @@ struct CameraPacket {
         if (inside) ++out->primary_rays;
       }
       context.best_t[lane] = std::numeric_limits<double>::infinity();
+      context.best_geometry[lane] = RTC_INVALID_GEOMETRY_ID;
       dir_world[lane] = f.R_world_camera * ray;
       context.dir_x[lane] = dir_world[lane].x();
       context.dir_y[lane] = dir_world[lane].y();
       context.dir_z[lane] = dir_world[lane].z();
-      rh.ray.org_x[lane] = static_cast<float>(f.camera_world.x());
-      rh.ray.org_y[lane] = static_cast<float>(f.camera_world.y());
-      rh.ray.org_z[lane] = static_cast<float>(f.camera_world.z());
       rh.ray.dir_x[lane] = static_cast<float>(dir_world[lane].x());
       rh.ray.dir_y[lane] = static_cast<float>(dir_world[lane].y());
       rh.ray.dir_z[lane] = static_cast<float>(dir_world[lane].z());
@@ -503,47 +631,31 @@ struct CameraPacket {
       // lanes also get an empty segment.
       rh.ray.tnear[lane] = inside ? 0.0f : 1.0f;
       rh.ray.tfar[lane] = inside ? std::numeric_limits<float>::infinity() : 0.0f;
-      rh.ray.time[lane] = 0.0f;
-      rh.ray.mask[lane] = 0xFFFFFFFFu;
-      rh.ray.id[lane] = static_cast<unsigned>(lane);
-      rh.ray.flags[lane] = 0;
-      rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
-      rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
     }
   }
 };
 
-// Projector occlusion rays, up to one per lane.
+// Projector occlusion rays, up to one per lane. Made once per task; Cast leaves every lane
+// inactive again for the next block.
 struct ShadowPacket {
   alignas(64) int valid[kLanes];
   alignas(64) RTCRay16 ray;
   TubeContext context;
   int count = 0;
 
-  explicit ShadowPacket(const FrameSetup& f) {
+  // `projector_terms`: MakeOriginTable for the projector centre.
+  ShadowPacket(const FrameSetup& f,
+               const std::vector<std::vector<OriginTerms>>& projector_terms) {
     rtcInitIntersectContext(&context.base);
+    context.origin_terms = projector_terms.data();
     context.base.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     context.origin = f.projector_world;
-    Clear();
-  }
-  void Clear() {
-    count = 0;
     for (int lane = 0; lane < kLanes; ++lane) {
-      valid[lane] = 0;
-      context.dir_x[lane] = context.dir_y[lane] = context.dir_z[lane] = 0.0;
-      context.start_geometry[lane] = context.start_segment[lane] = RTC_INVALID_GEOMETRY_ID;
-      context.only_geometry[lane] = RTC_INVALID_GEOMETRY_ID;
-      // An inactive ray that Embree accepts even when it ignores the valid mask (see
-      // CameraPacket): finite data and an empty segment, tnear > tfar.
-      ray.org_x[lane] = ray.org_y[lane] = ray.org_z[lane] = 0.0f;
-      ray.dir_x[lane] = ray.dir_y[lane] = 0.0f;
-      ray.dir_z[lane] = 1.0f;
-      ray.tnear[lane] = 1.0f;
-      ray.tfar[lane] = 0.0f;
       ray.time[lane] = 0.0f;
       ray.mask[lane] = 0xFFFFFFFFu;
       ray.id[lane] = static_cast<unsigned>(lane);
       ray.flags[lane] = 0;
+      Deactivate(lane);
     }
   }
   // From surface point p (whose capsule, if any, is start_geometry / start_segment) to the
@@ -562,10 +674,6 @@ struct ShadowPacket {
     const double tnear = kShadowOffset_m / distance;
     ray.tnear[lane] = static_cast<float>(tnear);
     ray.tfar[lane] = static_cast<float>(kShadowRayEnd);
-    ray.time[lane] = 0.0f;
-    ray.mask[lane] = 0xFFFFFFFFu;
-    ray.id[lane] = static_cast<unsigned>(lane);
-    ray.flags[lane] = 0;
     const Vec3 from_projector = p + tnear * to_projector - f.projector_world;
     context.dir_x[lane] = from_projector.x();
     context.dir_y[lane] = from_projector.y();
@@ -574,48 +682,107 @@ struct ShadowPacket {
     context.start_segment[lane] = start_segment;
     context.only_geometry[lane] = only_geometry;
   }
-  void Cast(RTCScene scene) {
-    if (count > 0) rtcOccluded16(valid, scene, &context.base, &ray);
+  // Casts the rays added since the last Cast; occluded[lane] says which were blocked (lanes
+  // without a ray: false).
+  void Cast(RTCScene scene, bool* occluded) {
+    for (int lane = 0; lane < kLanes; ++lane) occluded[lane] = false;
+    if (count == 0) return;
+    rtcOccluded16(valid, scene, &context.base, &ray);
+    for (int lane = 0; lane < kLanes; ++lane) {
+      if (!valid[lane]) continue;
+      occluded[lane] = ray.tfar[lane] < 0.0f;
+      Deactivate(lane);
+    }
+    count = 0;
   }
-  bool Occluded(int lane) const { return valid[lane] && ray.tfar[lane] < 0.0f; }
+
+ private:
+  // An inactive ray that Embree accepts even when it ignores the valid mask (see
+  // CameraPacket): finite data and an empty segment, tnear > tfar.
+  void Deactivate(int lane) {
+    valid[lane] = 0;
+    context.dir_x[lane] = context.dir_y[lane] = context.dir_z[lane] = 0.0;
+    context.start_geometry[lane] = context.start_segment[lane] = RTC_INVALID_GEOMETRY_ID;
+    context.only_geometry[lane] = RTC_INVALID_GEOMETRY_ID;
+    ray.org_x[lane] = ray.org_y[lane] = ray.org_z[lane] = 0.0f;
+    ray.dir_x[lane] = ray.dir_y[lane] = 0.0f;
+    ray.dir_z[lane] = 1.0f;
+    ray.tnear[lane] = 1.0f;
+    ray.tfar[lane] = 0.0f;
+  }
 };
 
-// What the camera sees at a hit: the cosines of the camera and projector incidence, and
-// whether the point is measured before noise (kLit: needs a projector ray when shadowing is
-// on), out of range, or faces away from the projector. `n` is any normal of the surface.
-// Shared by the frame and the visibility pass, so both decide every pixel alike.
-struct Shading {
-  double cos_camera = 0.0, cos_projector = 0.0;
-  std::uint8_t state = kMiss;
-  Vec3 p, to_projector;
-  double distance = 0.0;
-};
+// What the camera sees at up to kLanes hits: the cosines of the camera and projector
+// incidence, and whether the point is measured before noise (kLit: needs a projector ray when
+// shadowing is on), out of range, or faces away from the projector. Lane i is the camera ray
+// with world direction d[i] hitting at t[i] a surface with normal n[i] (any length, either
+// side). The lanes run in SIMD registers like the capsule kernels. Shared by the frame and the
+// visibility pass, so both decide every pixel alike.
+struct ShadedLanes {
+  alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];  // inputs: d
+  alignas(64) double t[kLanes];                           //         t
+  alignas(64) double nx[kLanes], ny[kLanes], nz[kLanes];  //         n
+  alignas(64) double cos_camera[kLanes], cos_projector[kLanes];
+  alignas(64) double px[kLanes], py[kLanes], pz[kLanes];  // hit point
+  alignas(64) double tx[kLanes], ty[kLanes], tz[kLanes];  // hit point -> projector centre
+  alignas(64) double distance[kLanes];                    // |hit point -> projector centre|
+  alignas(64) double state[kLanes];  // PixelState, as a double: SIMD selects need equal widths
 
-inline Shading Shade(const FrameSetup& f, const Vec3& d, double t, Vec3 n) {
-  Shading s;
-  const double inv_d = 1.0 / std::sqrt(d.squaredNorm());
-  n.normalize();
-  double cos_camera = -n.dot(d) * inv_d;
-  if (cos_camera < 0.0) {  // face the camera (triangle winding is arbitrary)
-    n = -n;
-    cos_camera = -cos_camera;
+  void Set(int i, const Vec3& d, double t_hit, const Vec3& n) {
+    dx[i] = d.x(), dy[i] = d.y(), dz[i] = d.z();
+    t[i] = t_hit;
+    nx[i] = n.x(), ny[i] = n.y(), nz[i] = n.z();
   }
-  s.cos_camera = std::min(1.0, cos_camera);
-  s.p = f.camera_world + t * d;
-  s.to_projector = f.projector_world - s.p;
-  s.distance = s.to_projector.norm();
-  // Without projector shadowing the projector is treated as co-located with the camera.
-  s.cos_projector = f.projector_shadowing ? std::min(1.0, n.dot(s.to_projector) / s.distance)
-                                          : s.cos_camera;
-  if (t < f.min_range_m || t > f.max_range_m) {
-    s.state = kOutOfRange;
-  } else if (f.projector_shadowing && s.cos_projector <= 0.0) {
-    s.state = kShadowed;  // faces away from the projector: self-shadow
-  } else {
-    s.state = kLit;
+  Vec3 Point(int i) const { return {px[i], py[i], pz[i]}; }
+  Vec3 ToProjector(int i) const { return {tx[i], ty[i], tz[i]}; }
+
+  void Shade(const FrameSetup& f, int n) {
+    if (f.projector_shadowing) {
+      ShadeLanes<true>(f, n);
+    } else {
+      ShadeLanes<false>(f, n);
+    }
   }
-  return s;
-}
+
+ private:
+  // kShadowing: f.projector_shadowing, as a constant so that no flag is tested in the loop.
+  template <bool kShadowing>
+  void ShadeLanes(const FrameSetup& f, int n) {
+    const double cx = f.camera_world.x(), cy = f.camera_world.y(), cz = f.camera_world.z();
+    const double qx = f.projector_world.x(), qy = f.projector_world.y();
+    const double qz = f.projector_world.z();
+    const double min_range = f.min_range_m, max_range = f.max_range_m;
+    for (int i = 0; i < n; ++i) {
+      const double inv_d = 1.0 / std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
+      const double nn = nx[i] * nx[i] + ny[i] * ny[i] + nz[i] * nz[i];
+      const double norm = std::sqrt(nn);
+      double ux = nn > 0.0 ? nx[i] / norm : nx[i];
+      double uy = nn > 0.0 ? ny[i] / norm : ny[i];
+      double uz = nn > 0.0 ? nz[i] / norm : nz[i];
+      double cos_c = -(ux * dx[i] + uy * dy[i] + uz * dz[i]) * inv_d;
+      const bool back = cos_c < 0.0;  // face the camera: a normal may point either way
+      ux = back ? -ux : ux;
+      uy = back ? -uy : uy;
+      uz = back ? -uz : uz;
+      cos_c = back ? -cos_c : cos_c;
+      cos_camera[i] = cos_c < 1.0 ? cos_c : 1.0;
+      px[i] = cx + t[i] * dx[i];
+      py[i] = cy + t[i] * dy[i];
+      pz[i] = cz + t[i] * dz[i];
+      tx[i] = qx - px[i];
+      ty[i] = qy - py[i];
+      tz[i] = qz - pz[i];
+      distance[i] = std::sqrt(tx[i] * tx[i] + ty[i] * ty[i] + tz[i] * tz[i]);
+      const double cos_p = (ux * tx[i] + uy * ty[i] + uz * tz[i]) / distance[i];
+      // Without projector shadowing the projector is treated as co-located with the camera.
+      cos_projector[i] = kShadowing ? (cos_p < 1.0 ? cos_p : 1.0) : cos_camera[i];
+      const bool out_of_range = (t[i] < min_range) | (t[i] > max_range);
+      const bool self_shadow = kShadowing && cos_projector[i] <= 0.0;  // faces away from it
+      constexpr double kOut = kOutOfRange, kSelf = kShadowed, kOn = kLit;
+      state[i] = out_of_range ? kOut : (self_shadow ? kSelf : kOn);
+    }
+  }
+};
 
 // Normal of capsule c at surface point p (not normalized).
 Vec3 CapsuleNormal(const Capsule& c, const Vec3& p) {
@@ -626,44 +793,56 @@ Vec3 CapsuleNormal(const Capsule& c, const Vec3& p) {
 // bin_geometry), then the projector occlusion rays of their hits.
 void CastBlock(RTCScene scene, unsigned bin_geometry,
                const std::vector<const TubeCapsules*>& tubes, const FrameSetup& f, int bx,
-               int by, BlockResult* out) {
-  CameraPacket camera(f, bx, by, out);
-  RTCRayHit16& rh = camera.rh;
-  rtcIntersect16(camera.valid, scene, &camera.context.base, &rh);
-
-  ShadowPacket shadow(f);
+               int by, CameraPacket* camera_packet, ShadowPacket* shadow_packet,
+               BlockResult* out) {
+  CameraPacket& camera = *camera_packet;
+  ShadowPacket& shadow = *shadow_packet;
+  camera.Aim(f, bx, by, out);
+  rtcIntersect16(camera.valid, scene, &camera.context.base, &camera.rh);
+  ShadedLanes s;
+  bool hit[kLanes];
   for (int lane = 0; lane < kLanes; ++lane) {
-    if (!camera.valid[lane]) continue;
-    const unsigned g = rh.hit.geomID[lane];
-    if (g == RTC_INVALID_GEOMETRY_ID) continue;
+    const unsigned g = camera.context.best_geometry[lane];
+    hit[lane] = camera.valid[lane] && g != RTC_INVALID_GEOMETRY_ID;
     const Vec3& d = camera.dir_world[lane];
-    double t = 0.0;
-    Vec3 n;
-    unsigned start_geometry = RTC_INVALID_GEOMETRY_ID, start_segment = RTC_INVALID_GEOMETRY_ID;
-    t = camera.context.best_t[lane];
+    if (!hit[lane]) {  // shaded below like the others, the result unused
+      s.Set(lane, d, 1.0, Vec3::UnitZ());
+      continue;
+    }
+    const double t = camera.context.best_t[lane];
+    Vec3 n = Vec3::Zero();
     if (g == bin_geometry) {
-      n = Vec3(rh.hit.Ng_x[lane], rh.hit.Ng_y[lane], rh.hit.Ng_z[lane]);
+      const int face = camera.context.best_face[lane];
+      n[std::abs(face) - 1] = face > 0 ? 1.0 : -1.0;
       out->label[lane] = kLabelBin;
     } else {
-      start_geometry = g;
-      start_segment = rh.hit.primID[lane];
-      n = CapsuleNormal(tubes[g]->segments[start_segment], f.camera_world + t * d);
+      n = CapsuleNormal(tubes[g]->segments[camera.context.best_primitive[lane]],
+                        f.camera_world + t * d);
       out->label[lane] = static_cast<std::uint16_t>(kLabelFirstTube + g);
     }
-    const Shading s = Shade(f, d, t, n);
-    out->depth[lane] = static_cast<float>(t);  // the camera-frame ray has z = 1: t is depth
-    out->cos_camera[lane] = static_cast<float>(s.cos_camera);
-    out->cos_projector[lane] = static_cast<float>(s.cos_projector);
-    out->state[lane] = s.state;
-    if (s.state == kLit && f.projector_shadowing) {  // lit until the occlusion ray says not
-      shadow.Add(lane, f, s.p, s.to_projector, s.distance, start_geometry, start_segment,
+    s.Set(lane, d, t, n);
+  }
+  s.Shade(f, kLanes);
+  for (int lane = 0; lane < kLanes; ++lane) {
+    if (!hit[lane]) continue;
+    out->depth[lane] = static_cast<float>(s.t[lane]);  // the camera-frame ray has z = 1
+    out->cos_camera[lane] = static_cast<float>(s.cos_camera[lane]);
+    out->cos_projector[lane] = static_cast<float>(s.cos_projector[lane]);
+    out->state[lane] = static_cast<std::uint8_t>(s.state[lane]);  // exact: a small integer
+    if (s.state[lane] == kLit && f.projector_shadowing) {  // lit until the projector ray says not
+      const unsigned g = camera.context.best_geometry[lane];
+      const bool tube = g != bin_geometry;
+      shadow.Add(lane, f, s.Point(lane), s.ToProjector(lane), s.distance[lane],
+                 tube ? g : RTC_INVALID_GEOMETRY_ID,
+                 tube ? camera.context.best_primitive[lane] : RTC_INVALID_GEOMETRY_ID,
                  RTC_INVALID_GEOMETRY_ID);
     }
   }
   out->shadow_rays += shadow.count;
-  shadow.Cast(scene);
+  bool occluded[kLanes];
+  shadow.Cast(scene, occluded);
   for (int lane = 0; lane < kLanes; ++lane) {
-    if (shadow.Occluded(lane)) out->state[lane] = kShadowed;
+    if (occluded[lane]) out->state[lane] = kShadowed;
   }
 }
 
@@ -673,38 +852,56 @@ void CastBlock(RTCScene scene, unsigned bin_geometry,
 // first entry into each tube is shaded, and its projector ray may be blocked only by that
 // tube.
 void CountAloneBlock(RTCScene tubes_scene, const std::vector<const TubeCapsules*>& tubes,
-                     const FrameSetup& f, int bx, int by, std::vector<TubeEntry>* entries,
+                     const FrameSetup& f, int bx, int by, CameraPacket* camera_packet,
+                     ShadowPacket* shadow_packet, std::vector<TubeEntry>* entries,
                      std::vector<int>* counts) {
-  CameraPacket camera(f, bx, by, nullptr);
+  CameraPacket& camera = *camera_packet;
+  ShadowPacket& shadow = *shadow_packet;
+  camera.Aim(f, bx, by, nullptr);
   entries->clear();
   camera.context.entries = entries;
   rtcIntersect16(camera.valid, tubes_scene, &camera.context.base, &camera.rh);
   std::sort(entries->begin(), entries->end());
-  ShadowPacket shadow(f);
   std::array<unsigned, kLanes> tube_of_slot{};
   auto flush = [&] {
-    shadow.Cast(tubes_scene);
-    for (int slot = 0; slot < kLanes; ++slot) {
-      if (shadow.valid[slot] && !shadow.Occluded(slot)) ++(*counts)[tube_of_slot[slot]];
+    const int used = shadow.count;
+    bool occluded[kLanes];
+    shadow.Cast(tubes_scene, occluded);
+    for (int slot = 0; slot < used; ++slot) {
+      if (!occluded[slot]) ++(*counts)[tube_of_slot[slot]];
     }
-    shadow.Clear();
+  };
+  // The first entry into each tube along each ray, shaded kLanes at a time.
+  ShadedLanes s;
+  std::array<const TubeEntry*, kLanes> batch{};
+  int batched = 0;
+  auto shade_batch = [&] {
+    s.Shade(f, batched);
+    for (int k = 0; k < batched; ++k) {
+      const TubeEntry& e = *batch[static_cast<std::size_t>(k)];
+      if (s.state[k] != kLit) continue;
+      if (!f.projector_shadowing) {
+        ++(*counts)[e.tube];
+        continue;
+      }
+      const int slot = shadow.count;
+      tube_of_slot[static_cast<std::size_t>(slot)] = e.tube;
+      shadow.Add(slot, f, s.Point(k), s.ToProjector(k), s.distance[k], e.tube, e.segment,
+                 e.tube);
+      if (shadow.count == kLanes) flush();
+    }
+    batched = 0;
   };
   for (std::size_t i = 0; i < entries->size(); ++i) {
     const TubeEntry& e = (*entries)[i];
     if (i > 0 && (*entries)[i - 1].tube == e.tube && (*entries)[i - 1].lane == e.lane) continue;
     const Vec3& d = camera.dir_world[e.lane];
     const Vec3 n = CapsuleNormal(tubes[e.tube]->segments[e.segment], f.camera_world + e.t * d);
-    const Shading s = Shade(f, d, e.t, n);
-    if (s.state != kLit) continue;
-    if (!f.projector_shadowing) {
-      ++(*counts)[e.tube];
-      continue;
-    }
-    const int slot = shadow.count;
-    tube_of_slot[static_cast<std::size_t>(slot)] = e.tube;
-    shadow.Add(slot, f, s.p, s.to_projector, s.distance, e.tube, e.segment, e.tube);
-    if (shadow.count == kLanes) flush();
+    s.Set(batched, d, e.t, n);
+    batch[static_cast<std::size_t>(batched++)] = &e;
+    if (batched == kLanes) shade_batch();
   }
+  shade_batch();
   flush();
 }
 
@@ -761,14 +958,13 @@ void BinBounds(const RTCBoundsFunctionArguments* args) {
 }
 
 // Camera rays: the entry into the box (the camera is outside the bin's walls and floor), with
-// the face normal as the hit's Ng.
+// the face as best_face.
 void BinIntersect(const RTCIntersectFunctionNArguments* args) {
   const auto* bin = static_cast<const BinBoxes*>(args->geometryUserPtr);
-  const auto* context = reinterpret_cast<const TubeContext*>(args->context);
+  auto* context = reinterpret_cast<TubeContext*>(args->context);
   const auto& box = bin->boxes[args->primID];
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
-  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const unsigned id = RTCRayN_id(ray, n, i);
@@ -776,11 +972,7 @@ void BinIntersect(const RTCIntersectFunctionNArguments* args) {
     const SlabSpan span = Slabs(context->origin, d, box[0], box[1]);
     if (span.axis < 0 || !(span.t_in <= span.t_out) || span.t_in < 0.0) continue;
     if (!CommitNearest(args, i, id, span.t_in)) continue;
-    float normal[3] = {0.0f, 0.0f, 0.0f};
-    normal[span.axis] = d[span.axis] > 0.0 ? -1.0f : 1.0f;
-    RTCHitN_Ng_x(hit, n, i) = normal[0];
-    RTCHitN_Ng_y(hit, n, i) = normal[1];
-    RTCHitN_Ng_z(hit, n, i) = normal[2];
+    context->best_face[id] = d[span.axis] > 0.0 ? -(span.axis + 1) : span.axis + 1;
   }
 }
 
@@ -831,9 +1023,10 @@ unsigned AddBinGeometry(RTCDevice device, RTCScene scene, const BinBoxes& bin) {
 }
 
 // The capsules of a tube as one Embree user geometry; `tube` must outlive the scene.
-unsigned AddTubeCapsules(RTCDevice device, RTCScene scene, const TubeCapsules& tube) {
+unsigned AddTubeCapsules(RTCDevice device, RTCScene scene, const TubeCapsules& tube,
+                         const CapsuleKernels& kernels) {
   return AddUserGeometry(device, scene, tube.segments.size(), &tube, CapsuleBounds,
-                         CapsuleIntersect, CapsuleOccluded);
+                         kernels.intersect, kernels.occluded);
 }
 
 std::unique_ptr<TubeCapsules> MakeTubeCapsules(const TubeTruth& tube) {
@@ -951,6 +1144,7 @@ struct SensorSimulator::Impl {
   RTCScene tubes_scene = nullptr;  // the tubes without the bin (visibility pass)
   Bin bin;
   std::unique_ptr<BinBoxes> bin_boxes;  // user data of the bin geometry
+  const char* kernel_isa = "";
   bool committed = false;
 
   ~Impl() {
@@ -970,6 +1164,8 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene, const std::string& em
   Impl& im = *impl_;
   im.bin = scene.bin;
   im.device = rtcNewDevice(embree_config.empty() ? nullptr : embree_config.c_str());
+  const CapsuleKernels kernels = ChooseCapsuleKernels(embree_config);
+  im.kernel_isa = kernels.isa;
   if (!im.device) throw std::runtime_error("SensorSimulator: rtcNewDevice failed");
   im.scene = rtcNewScene(im.device);
   rtcSetSceneFlags(im.scene, RTC_SCENE_FLAG_ROBUST);
@@ -981,10 +1177,10 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene, const std::string& em
     tube.geometry.Validate("tubes[" + std::to_string(k) + "]");
     im.tubes.push_back(MakeTubeCapsules(tube));
     const TubeCapsules* capsules = im.tubes.back().get();
-    const unsigned id = AddTubeCapsules(im.device, im.scene, *capsules);
+    const unsigned id = AddTubeCapsules(im.device, im.scene, *capsules, kernels);
     if (id != k) throw std::logic_error("SensorSimulator: unexpected Embree geometry id");
     im.tube_of_geometry.push_back(capsules);
-    AddTubeCapsules(im.device, im.tubes_scene, *capsules);
+    AddTubeCapsules(im.device, im.tubes_scene, *capsules, kernels);
   }
   im.bin_boxes = std::make_unique<BinBoxes>(scene.bin);
   im.bin_geometry = AddBinGeometry(im.device, im.scene, *im.bin_boxes);
@@ -1006,6 +1202,7 @@ void SensorSimulator::Commit() {
 
 bool SensorSimulator::Committed() const { return impl_->committed; }
 int SensorSimulator::TubeCount() const { return static_cast<int>(impl_->tubes.size()); }
+const char* SensorSimulator::KernelIsa() const { return impl_->kernel_isa; }
 const Bin& SensorSimulator::bin() const { return impl_->bin; }
 
 namespace {
@@ -1084,6 +1281,8 @@ inline void WriteMeasured(Capture* capture, std::size_t i, double z, const Vec3f
   ++c->measured;
 }
 
+
+
 }  // namespace
 
 Capture SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
@@ -1123,6 +1322,9 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const Vec3f missing(nan, nan, nan);
 
+  const auto camera_terms = MakeOriginTable(f.camera_world, im.tube_of_geometry);
+  const auto projector_terms = MakeOriginTable(f.projector_world, im.tube_of_geometry);
+
   // Pass 1: rays, and every noise part that needs only the pixel itself. Without flying
   // pixels this is the whole frame; with them, depth_m holds the additive noise offset until
   // pass 2.
@@ -1132,11 +1334,14 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
       tbb::blocked_range2d<int>(0, f.blocks_y, kTileBlocksY, 0, f.blocks_x, kTileBlocksX),
       [&](const tbb::blocked_range2d<int>& r) {
         BlockResult block;
+        CameraPacket camera(f, camera_terms);
+        ShadowPacket shadow(f, projector_terms);
         FrameCounts c;
         for (int by = r.rows().begin(); by != r.rows().end(); ++by) {
           for (int bx = r.cols().begin(); bx != r.cols().end(); ++bx) {
             block.primary_rays = block.shadow_rays = 0;
-            CastBlock(im.scene, im.bin_geometry, im.tube_of_geometry, f, bx, by, &block);
+            CastBlock(im.scene, im.bin_geometry, im.tube_of_geometry, f, bx, by, &camera, &shadow,
+                      &block);
             c.primary += block.primary_rays;
             c.shadow += block.shadow_rays;
             for (int lane = 0; lane < kLanes; ++lane) {
@@ -1250,15 +1455,20 @@ std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor
   if (counts.empty()) return counts;
   // One pass over the image for all tubes (see CountAloneBlock) instead of one render per
   // tube: integer sums, so the result does not depend on the tiling or the thread count.
+  const auto camera_terms = MakeOriginTable(f.camera_world, im.tube_of_geometry);
+  const auto projector_terms = MakeOriginTable(f.projector_world, im.tube_of_geometry);
   std::mutex counts_mutex;
   tbb::parallel_for(
       tbb::blocked_range2d<int>(0, f.blocks_y, kTileBlocksY, 0, f.blocks_x, kTileBlocksX),
       [&](const tbb::blocked_range2d<int>& r) {
         std::vector<int> local(counts.size(), 0);
         std::vector<TubeEntry> entries;
+        CameraPacket camera(f, camera_terms);
+        ShadowPacket shadow(f, projector_terms);
         for (int by = r.rows().begin(); by != r.rows().end(); ++by) {
           for (int bx = r.cols().begin(); bx != r.cols().end(); ++bx) {
-            CountAloneBlock(im.tubes_scene, im.tube_of_geometry, f, bx, by, &entries, &local);
+            CountAloneBlock(im.tubes_scene, im.tube_of_geometry, f, bx, by, &camera, &shadow,
+                            &entries, &local);
           }
         }
         std::lock_guard<std::mutex> lock(counts_mutex);

@@ -6,8 +6,10 @@
 #include <tbb/task_arena.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "tangle/scenes/error.h"
@@ -515,23 +517,38 @@ TEST(SensorDeterminism, OneAndTwoThreadsGiveByteIdenticalFrames) {
   EXPECT_EQ(one.labels, two.labels);
 }
 
-TEST(SensorDeterminism, FramesDoNotDependOnEmbreesCpuKernels) {
-  // Embree picks SSE, AVX2 or AVX-512 kernels by CPU (here forced to SSE4.2, 4-wide packets);
-  // a dataset sharded over a cluster of mixed CPUs must still be the same bytes. Tubes, bin
-  // walls and floor, projector shadows and noise are all in this frame.
+TEST(SensorDeterminism, FramesDoNotDependOnTheCpuKernels) {
+  // Embree picks SSE, AVX2 or AVX-512 kernels by CPU, and so do tangle's ray-capsule kernels
+  // (8, 4 or 2 rays per instruction); a dataset sharded over a cluster of mixed CPUs must
+  // still be the same bytes. Here both are pinned to SSE4.2 (tangle: its x86-64 baseline) and
+  // to AVX2 and compared with what this CPU picks. Tubes, bin walls and floor, projector
+  // shadows and noise are all in this frame.
   const GroundTruth truth = ThreeTubeScene();
-  SensorSimulator native(truth), sse(truth, "isa=sse4.2");
+  SensorSimulator native(truth);
   native.Commit();
-  sse.Commit();
+  std::vector<std::unique_ptr<SensorSimulator>> pins;
+  pins.push_back(std::make_unique<SensorSimulator>(truth, "isa=sse4.2"));
+  EXPECT_STREQ(pins.back()->KernelIsa(), "baseline");
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx2")) {  // Embree refuses a pin the CPU cannot run
+    pins.push_back(std::make_unique<SensorSimulator>(truth, "isa=avx2"));
+    EXPECT_STREQ(pins.back()->KernelIsa(), "avx2");
+  }
+  std::printf("tangle kernels: native %s, compared with %zu pinned\n", native.KernelIsa(),
+              pins.size());
   const SensorSpec sensor = ZividSensor(0.85);
-  const Capture a = native.Render(sensor, 7), b = sse.Render(sensor, 7);
-  ASSERT_EQ(a.size(), b.size());
-  EXPECT_EQ(std::memcmp(a.points.data(), b.points.data(), a.size() * sizeof(Vec3f)), 0);
-  EXPECT_EQ(std::memcmp(a.depth_m.data(), b.depth_m.data(), a.size() * sizeof(float)), 0);
-  EXPECT_EQ(std::memcmp(a.depth_exact_m.data(), b.depth_exact_m.data(), a.size() * sizeof(float)),
-            0);
-  EXPECT_EQ(a.labels, b.labels);
-  EXPECT_EQ(native.UnoccludedPixelCounts(sensor), sse.UnoccludedPixelCounts(sensor));
+  const Capture a = native.Render(sensor, 7);
+  for (const auto& pinned : pins) {
+    pinned->Commit();
+    const Capture b = pinned->Render(sensor, 7);
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(std::memcmp(a.points.data(), b.points.data(), a.size() * sizeof(Vec3f)), 0);
+    EXPECT_EQ(std::memcmp(a.depth_m.data(), b.depth_m.data(), a.size() * sizeof(float)), 0);
+    EXPECT_EQ(
+        std::memcmp(a.depth_exact_m.data(), b.depth_exact_m.data(), a.size() * sizeof(float)), 0);
+    EXPECT_EQ(a.labels, b.labels);
+    EXPECT_EQ(native.UnoccludedPixelCounts(sensor), pinned->UnoccludedPixelCounts(sensor));
+  }
 }
 
 TEST(SensorInput, RejectsBadIntrinsicsAndPoses) {

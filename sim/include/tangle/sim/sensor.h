@@ -95,7 +95,8 @@ class SensorSimulator {
   /// Throws InputError when the bin or a tube is invalid, or there are more tubes than labels
   /// (65533). Call Commit() before rendering. `embree_config` is passed to rtcNewDevice
   /// (e.g. "isa=sse4.2" to pin Embree's CPU kernels); frames do not depend on it, as Embree
-  /// only culls bounding boxes and every hit is computed in double precision by tangle.
+  /// only culls bounding boxes and every hit is computed in double precision by tangle. The
+  /// pin also caps tangle's own SIMD kernels (see KernelIsa).
   explicit SensorSimulator(const GroundTruth& scene, const std::string& embree_config = {});
   ~SensorSimulator();
   SensorSimulator(SensorSimulator&&) noexcept;
@@ -125,6 +126,10 @@ class SensorSimulator {
   std::vector<int> UnoccludedPixelCounts(const SensorSpec& sensor) const;
 
   int TubeCount() const;
+  /// The instruction set of tangle's ray-capsule kernels: "avx512f", "avx2" or "baseline"
+  /// (x86-64 SSE2) — the widest the CPU runs, capped by an "isa=" pin of `embree_config`
+  /// (sse2, sse4.2, avx: baseline; avx2: at most avx2). Frames are the same bytes with any.
+  const char* KernelIsa() const;
   const Bin& bin() const;
 
  private:
