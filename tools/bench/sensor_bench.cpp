@@ -7,13 +7,15 @@
 //
 //   sensor_bench
 // prints mean, median and spread of 5 repetitions of 3 frames; the counters give Mrays/s
-// (camera + projector rays) and the CPU time of all threads per frame.
+// (camera + projector rays) and the CPU time of all threads per frame, the label the
+// instruction set of tangle's ray-capsule kernels (SensorSimulator::KernelIsa).
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
 #include <ctime>
+#include <string>
 #include <vector>
 
 #include "tangle/scenes/random.h"
@@ -105,6 +107,7 @@ void BM_RenderPaperBin(benchmark::State& state) {
       benchmark::Counter(rays * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["shadow_rays"] = static_cast<double>(stats.shadow_rays);
   state.counters["measured_px"] = static_cast<double>(stats.measured);
+  state.SetLabel(std::string("kernels ") + sim.KernelIsa());
 }
 BENCHMARK(BM_RenderPaperBin)
     ->ArgNames({"tubes", "projector_noise", "threads"})
