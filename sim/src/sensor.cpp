@@ -288,7 +288,6 @@ struct CylinderTerms {
       disc[i] = bb * bb - aa * cc;
     }
   }
-  Vec3 Dir(unsigned i) const { return {dx[i], dy[i], dz[i]}; }
 };
 
 // The entry t >= 0 of o + t d into the ball with centre e (o - e = oe, b = oe . d) and
