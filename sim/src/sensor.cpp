@@ -290,22 +290,28 @@ struct CylinderTerms {
   }
 };
 
+// The smaller root of A t^2 + 2 B t + C given sq = sqrt(B^2 - A C), without cancellation:
+// C / (sq - B) for B < 0, else (-B - sq) / A. The operands are selected before the one
+// division, so that SIMD lanes need no branch.
+inline __attribute__((always_inline)) double SmallerRoot(double A, double B, double C,
+                                                         double sq) {
+  return (B < 0.0 ? C : -B - sq) / (B < 0.0 ? sq - B : A);
+}
+
 // The entry t >= 0 of o + t d into the ball with centre e (o - e = oe, b = oe . d) and
-// c_ball = |oe|^2 - r^2, +inf if none: the smaller root of dd t^2 + 2 b t + c_ball, taken
-// without cancellation (c_ball / (q - b) for b < 0, else (-b - q) / dd, q = sqrt(b^2 - dd c)).
+// c_ball = |oe|^2 - r^2, +inf if none: the smaller root of dd t^2 + 2 b t + c_ball.
 inline __attribute__((always_inline)) double BallEntry(double b, double dd, double c_ball) {
   const double disc = b * b - dd * c_ball;
-  const double q = std::sqrt(std::max(disc, 0.0));
-  const double t = (b < 0.0 ? c_ball : -b - q) / (b < 0.0 ? q - b : dd);
+  const double t = SmallerRoot(dd, b, c_ball, std::sqrt(std::max(disc, 0.0)));
   return (disc >= 0.0) & (t >= 0.0) ? t : std::numeric_limits<double>::infinity();
 }
 
 // The entry t >= 0 of each lane's ray o + t d into capsule c (o outside it), +inf if none,
 // into t[0..n). The capsule is convex, so a ray enters it once: on the lateral surface when
 // the infinite cylinder's entry lies between the nodes, else on the ball at that side (the end
-// discs lie inside the balls), or not at all. The lanes run without branches, selecting
-// operands before each square root and division, so that the compiler keeps them in SIMD
-// registers at two roots per lane; a ray along the axis (A = 0, which may enter either ball)
+// discs lie inside the balls), or not at all. The lanes run without branches (operands are
+// selected, not branched on), so that the compiler keeps them in SIMD registers at two roots
+// per lane; a ray along the axis (A = 0, which may enter either ball)
 // is redone on its own afterwards.
 inline __attribute__((always_inline)) void CapsuleEntries(const CylinderTerms& ct, unsigned n,
                                                           const Capsule& c, const OriginTerms& ot,
@@ -317,9 +323,8 @@ inline __attribute__((always_inline)) void CapsuleEntries(const CylinderTerms& c
   std::int64_t along_axis = 0;  // a count, as wide as a double lane, so the loop vectorizes
   for (unsigned i = 0; i < n; ++i) {
     const double A = ct.a[i], B = ct.b[i], disc = ct.disc[i];
-    // The infinite cylinder's entry, its smaller root as in BallEntry.
-    const double sq = std::sqrt(std::max(disc, 0.0));
-    const double t_side = (B < 0.0 ? cc : -B - sq) / (B < 0.0 ? sq - B : A);
+    // The infinite cylinder's entry.
+    const double t_side = SmallerRoot(A, B, cc, std::sqrt(std::max(disc, 0.0)));
     const double s = ow + t_side * ct.dw[i];
     const bool cylinder = A > 0.0;
     const bool side = cylinder & (s >= 0.0) & (s <= length);
@@ -1279,8 +1284,6 @@ inline void WriteMeasured(Capture* capture, std::size_t i, double z, const Vec3f
   capture->depth_m[i] = static_cast<float>(z);
   ++c->measured;
 }
-
-
 
 }  // namespace
 
