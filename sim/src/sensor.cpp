@@ -444,6 +444,39 @@ inline bool CommitNearest(const RTCIntersectFunctionNArguments* args, unsigned i
   return true;
 }
 
+// CommitNearest for all kLanes lanes of a packet whose lane i is ray i, without branches:
+// lanes whose entry t[i] is nearer than their best so far take it; ties with the best so far
+// (rare: a joint entered through its shared ball) go through CommitNearest afterwards. The
+// ray's tfar only culls boxes, so it is set to t rounded up to float by a relative margin
+// (kTfarMargin > float's 2^-24 rounding) rather than to the next float up: any upper bound
+// gives the same hit, as the nearest entry is kept in double whatever the order of visits.
+constexpr double kTfarMargin = 1.0 + 0x1.0p-22;
+inline __attribute__((always_inline)) void CommitNearerLanes(
+    const RTCIntersectFunctionNArguments* args, RTCRayN* ray, const double* t) {
+  auto* context = reinterpret_cast<TubeContext*>(args->context);
+  float* tfar = &RTCRayN_tfar(ray, kLanes, 0);
+  const int* valid = args->valid;
+  const unsigned geometry = args->geomID, primitive = args->primID;
+  std::int64_t ties = 0;  // as wide as a double lane, so the loop vectorizes
+  for (unsigned i = 0; i < kLanes; ++i) {
+    const double best = context->best_t[i];
+    const bool active = valid[i] == -1;
+    const bool take = active & (t[i] < best);
+    ties += active & (t[i] == best) & (t[i] < std::numeric_limits<double>::infinity()) ? 1 : 0;
+    context->best_t[i] = take ? t[i] : best;
+    context->best_geometry[i] = take ? geometry : context->best_geometry[i];
+    context->best_primitive[i] = take ? primitive : context->best_primitive[i];
+    tfar[i] = take ? static_cast<float>(t[i] * kTfarMargin) : tfar[i];
+  }
+  if (ties == 0) return;
+  for (unsigned i = 0; i < kLanes; ++i) {
+    if (valid[i] == -1 && t[i] == context->best_t[i] &&
+        t[i] < std::numeric_limits<double>::infinity()) {
+      CommitNearest(args, i, i, t[i]);
+    }
+  }
+}
+
 inline __attribute__((always_inline)) void CapsuleIntersectBody(
     const RTCIntersectFunctionNArguments* args) {
   const auto* tube = static_cast<const TubeCapsules*>(args->geometryUserPtr);
@@ -452,20 +485,32 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   unsigned ids[kLanes];
+  bool identity = true;  // lane i is ray i (a 16-wide packet as cast), inactive lanes aside
   for (unsigned i = 0; i < n; ++i) {
-    ids[i] = args->valid[i] == -1 ? RTCRayN_id(ray, n, i) : 0;  // inactive lanes: any data
+    ids[i] = args->valid[i] == -1 ? RTCRayN_id(ray, n, i) : i;  // inactive lanes: any data
+    identity &= ids[i] == i;
   }
   const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
   ct.Compute(*context, ids, n, c, ot);
   alignas(64) double t[kLanes];
   CapsuleEntries(ct, n, c, ot, t);
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  if (context->entries) {
+    for (unsigned i = 0; i < n; ++i) {
+      if (args->valid[i] == -1 && t[i] < kInf) {
+        context->entries->push_back({ids[i], args->geomID, args->primID, t[i]});
+      }
+    }
+    return;
+  }
+  // Only the ids are kept: depth and normal come from the capsule itself (CastBlock).
+  if (n == kLanes && identity) {
+    CommitNearerLanes(args, ray, t);
+    return;
+  }
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] != -1 || !(t[i] < std::numeric_limits<double>::infinity())) continue;
-    if (context->entries) {
-      context->entries->push_back({ids[i], args->geomID, args->primID, t[i]});
-    } else if (t[i] <= context->best_t[ids[i]]) {
-      // Only the ids: depth and normal come from the capsule itself (CastBlock).
+    if (args->valid[i] == -1 && t[i] < kInf && t[i] <= context->best_t[ids[i]]) {
       CommitNearest(args, i, ids[i], t[i]);
     }
   }
