@@ -485,10 +485,11 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   unsigned ids[kLanes];
-  bool identity = true;  // lane i is ray i (a 16-wide packet as cast), inactive lanes aside
+  unsigned moved = 0;  // 0: lane i is ray i (a 16-wide packet as cast), inactive lanes aside
   for (unsigned i = 0; i < n; ++i) {
-    ids[i] = args->valid[i] == -1 ? RTCRayN_id(ray, n, i) : i;  // inactive lanes: any data
-    identity &= ids[i] == i;
+    const unsigned id = RTCRayN_id(ray, n, i);  // read in every lane, so the loop vectorizes
+    ids[i] = args->valid[i] == -1 ? id : i;     // inactive lanes: any data
+    moved |= ids[i] ^ i;                        // not a bool: bool reductions do not vectorize
   }
   const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
@@ -505,7 +506,7 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
     return;
   }
   // Only the ids are kept: depth and normal come from the capsule itself (CastBlock).
-  if (n == kLanes && identity) {
+  if (n == kLanes && moved == 0) {
     CommitNearerLanes(args, ray, t);
     return;
   }
@@ -522,29 +523,34 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   const auto* context = reinterpret_cast<const TubeContext*>(args->context);
   const Capsule& c = tube->segments[args->primID];
   const unsigned n = args->N;
+  const unsigned geometry = args->geomID, primitive = args->primID;
   unsigned ids[kLanes];
-  bool any = false;
   for (unsigned i = 0; i < n; ++i) {
-    ids[i] = args->valid[i] == -1 ? RTCRayN_id(args->ray, n, i) : 0;
-    const unsigned only = context->only_geometry[ids[i]];
-    any |= args->valid[i] == -1 && (only == RTC_INVALID_GEOMETRY_ID || only == args->geomID);
+    const unsigned id = RTCRayN_id(args->ray, n, i);  // read in every lane (vectorizes)
+    ids[i] = args->valid[i] == -1 ? id : i;           // inactive lanes: any data
+  }
+  // The lanes this capsule may block: active, not starting on it, and (visibility pass) of
+  // the one tube that may occlude. All 32-bit, so the loop vectorizes.
+  alignas(64) std::int32_t tested[kLanes];
+  std::int32_t any = 0;
+  for (unsigned i = 0; i < n; ++i) {
+    const unsigned id = ids[i];
+    const unsigned only = context->only_geometry[id];
+    const bool own = (context->start_geometry[id] == geometry) &
+                     (context->start_segment[id] == primitive);
+    tested[i] = (args->valid[i] == -1) & !own &
+                ((only == RTC_INVALID_GEOMETRY_ID) | (only == geometry));
+    any |= tested[i];
   }
   if (!any) return;
-  const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
+  const OriginTerms& ot = context->origin_terms[geometry][primitive];
   CylinderTerms ct;
   ct.Compute(*context, ids, n, c, ot);
   alignas(64) std::int64_t meets[kLanes];  // as wide as a double: one SIMD lane each
   SegmentsMeetCapsule(ct, n, c, ot, meets);
+  float* tfar = &RTCRayN_tfar(args->ray, n, 0);
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] != -1 || !meets[i]) continue;
-    const unsigned id = ids[i];
-    if ((context->start_geometry[id] == args->geomID &&
-         context->start_segment[id] == args->primID) ||
-        (context->only_geometry[id] != RTC_INVALID_GEOMETRY_ID &&
-         context->only_geometry[id] != args->geomID)) {
-      continue;
-    }
-    RTCRayN_tfar(args->ray, n, i) = -std::numeric_limits<float>::infinity();
+    tfar[i] = tested[i] & (meets[i] != 0) ? -std::numeric_limits<float>::infinity() : tfar[i];
   }
 }
 
