@@ -82,10 +82,11 @@ void BM_RenderPaperBin(benchmark::State& state) {
   SensorSimulator sim(truth);
   sim.Commit();
   SensorSpec sensor = PaperZivid();
-  if (state.range(1) == 0) {  // camera rays only: no projector, no noise
-    sensor.projector_shadowing = false;
-    sensor.noise_enabled = false;
-  }
+  // parts: 1 the whole frame (projector shadow rays and noise; the budget's case), 0 camera
+  // rays alone, 2 camera and projector rays, 3 camera rays and noise: what each part costs.
+  const int parts = static_cast<int>(state.range(1));
+  sensor.projector_shadowing = parts == 1 || parts == 2;
+  sensor.noise_enabled = parts == 1 || parts == 3;
   RenderStats stats;
   std::uint64_t seed = 1;
   Capture c;  // reused, as a dataset run renders frame after frame
@@ -110,13 +111,15 @@ void BM_RenderPaperBin(benchmark::State& state) {
   state.SetLabel(std::string("kernels ") + sim.KernelIsa());
 }
 BENCHMARK(BM_RenderPaperBin)
-    ->ArgNames({"tubes", "projector_noise", "threads"})
+    ->ArgNames({"tubes", "parts", "threads"})
     ->Args({10, 1, 0})
     ->Args({30, 1, 0})
     ->Args({30, 0, 0})
     ->Args({10, 1, 1})
     ->Args({30, 1, 1})
     ->Args({30, 0, 1})
+    ->Args({30, 2, 1})
+    ->Args({30, 3, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(3)
