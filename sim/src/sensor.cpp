@@ -266,13 +266,22 @@ struct CylinderTerms {
   alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];
   alignas(64) double dw[kLanes], a[kLanes], b[kLanes], disc[kLanes];
 
+  // ids: the ray of each lane, or null when lane i is ray i (then no gathers are needed).
   __attribute__((always_inline)) void Compute(const TubeContext& context, const unsigned* ids,
                                               unsigned n, const Capsule& c,
                                               const OriginTerms& ot) {
-    for (unsigned i = 0; i < n; ++i) {
-      dx[i] = context.dir_x[ids[i]];
-      dy[i] = context.dir_y[ids[i]];
-      dz[i] = context.dir_z[ids[i]];
+    if (ids) {
+      for (unsigned i = 0; i < n; ++i) {
+        dx[i] = context.dir_x[ids[i]];
+        dy[i] = context.dir_y[ids[i]];
+        dz[i] = context.dir_z[ids[i]];
+      }
+    } else {
+      for (unsigned i = 0; i < n; ++i) {
+        dx[i] = context.dir_x[i];
+        dy[i] = context.dir_y[i];
+        dz[i] = context.dir_z[i];
+      }
     }
     const double wx = c.w.x(), wy = c.w.y(), wz = c.w.z();
     const double px = ot.o_perp.x(), py = ot.o_perp.y(), pz = ot.o_perp.z();
@@ -392,6 +401,36 @@ inline __attribute__((always_inline)) void SegmentsMeetCapsule(const CylinderTer
   }
 }
 
+// Whether the segment o + t d, t in [0, 1], of any lane with tested[i] may meet capsule c of
+// radius r: a cheap necessary condition for SegmentsMeetCapsule, without divisions or square
+// roots, so that the many callbacks for capsules a packet passes by return early. The
+// capsule lies inside its infinite cylinder and within r of the slab between its nodes, so a
+// segment that meets it has a point inside the cylinder (the quadratic A t^2 + 2 B t + C is
+// <= 0 somewhere in [0, 1]: at an end, or at its vertex -B / A with B^2 >= A C) and a point
+// with axial coordinate s = ow + t dw in [-r, length + r]. Both are tested for a capsule
+// grown by kMayMeetPadding_m, far above rounding (~1e-12 m), so that no lane that the exact
+// test finds meeting is ever rejected: the answer is the same, only sooner.
+constexpr double kMayMeetPadding_m = 1e-6;
+inline __attribute__((always_inline)) bool SegmentsMayMeetCapsule(const CylinderTerms& ct,
+                                                                  unsigned n, const Capsule& c,
+                                                                  const OriginTerms& ot,
+                                                                  double r,
+                                                                  const std::int32_t* tested) {
+  constexpr double pad = kMayMeetPadding_m;
+  const double C = ot.c_cylinder - pad * (2.0 * r + pad);  // |o_perp|^2 - (r + pad)^2
+  const double s_low = -r - pad, s_high = c.length + r + pad, ow = ot.ow;
+  std::int64_t may = 0;  // as wide as a double lane, so the loop vectorizes
+  for (unsigned i = 0; i < n; ++i) {
+    const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
+    const bool vertex_inside = (B <= 0.0) & (-B <= A) & (B * B - A * C >= 0.0);
+    const bool cylinder = (C <= 0.0) | (A + 2.0 * B + C <= 0.0) | vertex_inside;
+    const double s0 = ow, s1 = ow + dw;
+    const bool slab = ((s0 >= s_low) | (s1 >= s_low)) & ((s0 <= s_high) | (s1 <= s_high));
+    may += (tested[i] != 0) & cylinder & slab ? 1 : 0;
+  }
+  return may != 0;
+}
+
 // The smallest float >= t, for t >= 0 finite (the next float up is the next bit pattern).
 inline float FloatAtLeast(double t) {
   float f = static_cast<float>(t);
@@ -493,7 +532,7 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   }
   const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
-  ct.Compute(*context, ids, n, c, ot);
+  ct.Compute(*context, moved == 0 ? nullptr : ids, n, c, ot);
   alignas(64) double t[kLanes];
   CapsuleEntries(ct, n, c, ot, t);
   constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -525,16 +564,18 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   const unsigned n = args->N;
   const unsigned geometry = args->geomID, primitive = args->primID;
   unsigned ids[kLanes];
+  unsigned moved = 0;  // 0: lane i is ray i (a 16-wide packet as cast), inactive lanes aside
   for (unsigned i = 0; i < n; ++i) {
     const unsigned id = RTCRayN_id(args->ray, n, i);  // read in every lane (vectorizes)
     ids[i] = args->valid[i] == -1 ? id : i;           // inactive lanes: any data
+    moved |= ids[i] ^ i;
   }
   // The lanes this capsule may block: active, not starting on it, and (visibility pass) of
   // the one tube that may occlude. All 32-bit, so the loop vectorizes.
   alignas(64) std::int32_t tested[kLanes];
   std::int32_t any = 0;
   for (unsigned i = 0; i < n; ++i) {
-    const unsigned id = ids[i];
+    const unsigned id = moved == 0 ? i : ids[i];  // loop-invariant test: no gathers if 0
     const unsigned only = context->only_geometry[id];
     const bool own = (context->start_geometry[id] == geometry) &
                      (context->start_segment[id] == primitive);
@@ -545,7 +586,8 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   if (!any) return;
   const OriginTerms& ot = context->origin_terms[geometry][primitive];
   CylinderTerms ct;
-  ct.Compute(*context, ids, n, c, ot);
+  ct.Compute(*context, moved == 0 ? nullptr : ids, n, c, ot);
+  if (!SegmentsMayMeetCapsule(ct, n, c, ot, tube->radius_m, tested)) return;
   alignas(64) std::int64_t meets[kLanes];  // as wide as a double: one SIMD lane each
   SegmentsMeetCapsule(ct, n, c, ot, meets);
   float* tfar = &RTCRayN_tfar(args->ray, n, 0);
