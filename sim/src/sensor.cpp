@@ -431,6 +431,34 @@ inline __attribute__((always_inline)) bool SegmentsMayMeetCapsule(const Cylinder
   return may != 0;
 }
 
+// Whether the ray o + t d of any active lane may enter capsule c of radius r at a t no
+// farther than that lane's nearest hit so far (best[i], +inf: none): the same kind of cheap
+// necessary condition as SegmentsMayMeetCapsule, on [0, best] instead of [0, 1], so that
+// callbacks for capsules that every lane passes by, or meets only behind its hit, return
+// before the exact entries. Lane i is ray i (the caller checks).
+inline __attribute__((always_inline)) bool RaysMayEnterCapsule(const CylinderTerms& ct,
+                                                               const Capsule& c,
+                                                               const OriginTerms& ot, double r,
+                                                               const int* valid,
+                                                               const double* best) {
+  constexpr double pad = kMayMeetPadding_m;
+  constexpr double kFar = 1e30;  // stands for +inf, so that no lane computes inf * 0
+  const double C = ot.c_cylinder - pad * (2.0 * r + pad);
+  const double s_low = -r - pad, s_high = c.length + r + pad, ow = ot.ow;
+  std::int64_t may = 0;  // as wide as a double lane, so the loop vectorizes
+  for (unsigned i = 0; i < kLanes; ++i) {
+    const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
+    const double t_max = best[i] < kFar ? best[i] * (1.0 + 1e-9) : kFar;
+    const bool vertex_inside = (B <= 0.0) & (-B <= A * t_max) & (B * B - A * C >= 0.0);
+    const bool cylinder =
+        (C <= 0.0) | ((A * t_max + 2.0 * B) * t_max + C <= 0.0) | vertex_inside;
+    const double s0 = ow, s1 = ow + t_max * dw;
+    const bool slab = ((s0 >= s_low) | (s1 >= s_low)) & ((s0 <= s_high) | (s1 <= s_high));
+    may += (valid[i] == -1) & cylinder & slab ? 1 : 0;
+  }
+  return may != 0;
+}
+
 // The smallest float >= t, for t >= 0 finite (the next float up is the next bit pattern).
 inline float FloatAtLeast(double t) {
   float f = static_cast<float>(t);
@@ -533,6 +561,10 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
   ct.Compute(*context, moved == 0 ? nullptr : ids, n, c, ot);
+  if (!context->entries && n == kLanes && moved == 0 &&
+      !RaysMayEnterCapsule(ct, c, ot, tube->radius_m, args->valid, context->best_t)) {
+    return;
+  }
   alignas(64) double t[kLanes];
   CapsuleEntries(ct, n, c, ot, t);
   constexpr double kInf = std::numeric_limits<double>::infinity();
