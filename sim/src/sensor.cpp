@@ -108,6 +108,13 @@ enum Draw : std::uint64_t {
   kDrawOutlierOffset = 6,
 };
 
+struct FrameSetup;
+struct ShadedLanes;
+// ShadedLanes' arithmetic, compiled per instruction set like the capsule callbacks.
+using ShadeFunction = void (*)(ShadedLanes* lanes, const FrameSetup& f, int n);
+// The shading kernel for the capsule kernels' instruction set (CapsuleKernels::isa).
+ShadeFunction ShadeKernel(const char* isa);
+
 struct FrameSetup {
   CameraIntrinsics intrinsics;
   Mat3 R_world_camera;
@@ -120,6 +127,7 @@ struct FrameSetup {
   int blocks_y = 0;
   // Without distortion the camera ray of pixel (u, v) is (x_of_u[u], y_of_v[v], 1).
   std::vector<double> x_of_u, y_of_v;
+  ShadeFunction shade = nullptr;
 
   Vec3 Ray(int u, int v) const {
     if (x_of_u.empty()) return PixelRay(intrinsics, u, v);
@@ -127,8 +135,10 @@ struct FrameSetup {
   }
 };
 
-FrameSetup MakeFrameSetup(const SensorSpec& sensor) {
+// kernel_isa: the simulator's CapsuleKernels::isa, so that shading runs at the same width.
+FrameSetup MakeFrameSetup(const SensorSpec& sensor, const char* kernel_isa) {
   FrameSetup f;
+  f.shade = ShadeKernel(kernel_isa);
   f.intrinsics = sensor.intrinsics;
   f.R_world_camera = sensor.T_world_camera.linear();
   f.camera_world = sensor.T_world_camera.translation();
@@ -865,53 +875,76 @@ struct ShadedLanes {
   Vec3 Point(int i) const { return {px[i], py[i], pz[i]}; }
   Vec3 ToProjector(int i) const { return {tx[i], ty[i], tz[i]}; }
 
-  void Shade(const FrameSetup& f, int n) {
-    if (f.projector_shadowing) {
-      ShadeLanes<true>(f, n);
-    } else {
-      ShadeLanes<false>(f, n);
-    }
-  }
-
- private:
-  // kShadowing: f.projector_shadowing, as a constant so that no flag is tested in the loop.
-  template <bool kShadowing>
-  void ShadeLanes(const FrameSetup& f, int n) {
-    const double cx = f.camera_world.x(), cy = f.camera_world.y(), cz = f.camera_world.z();
-    const double qx = f.projector_world.x(), qy = f.projector_world.y();
-    const double qz = f.projector_world.z();
-    const double min_range = f.min_range_m, max_range = f.max_range_m;
-    for (int i = 0; i < n; ++i) {
-      const double inv_d = 1.0 / std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
-      const double nn = nx[i] * nx[i] + ny[i] * ny[i] + nz[i] * nz[i];
-      const double norm = std::sqrt(nn);
-      double ux = nn > 0.0 ? nx[i] / norm : nx[i];
-      double uy = nn > 0.0 ? ny[i] / norm : ny[i];
-      double uz = nn > 0.0 ? nz[i] / norm : nz[i];
-      double cos_c = -(ux * dx[i] + uy * dy[i] + uz * dz[i]) * inv_d;
-      const bool back = cos_c < 0.0;  // face the camera: a normal may point either way
-      ux = back ? -ux : ux;
-      uy = back ? -uy : uy;
-      uz = back ? -uz : uz;
-      cos_c = back ? -cos_c : cos_c;
-      cos_camera[i] = cos_c < 1.0 ? cos_c : 1.0;
-      px[i] = cx + t[i] * dx[i];
-      py[i] = cy + t[i] * dy[i];
-      pz[i] = cz + t[i] * dz[i];
-      tx[i] = qx - px[i];
-      ty[i] = qy - py[i];
-      tz[i] = qz - pz[i];
-      distance[i] = std::sqrt(tx[i] * tx[i] + ty[i] * ty[i] + tz[i] * tz[i]);
-      const double cos_p = (ux * tx[i] + uy * ty[i] + uz * tz[i]) / distance[i];
-      // Without projector shadowing the projector is treated as co-located with the camera.
-      cos_projector[i] = kShadowing ? (cos_p < 1.0 ? cos_p : 1.0) : cos_camera[i];
-      const bool out_of_range = (t[i] < min_range) | (t[i] > max_range);
-      const bool self_shadow = kShadowing && cos_projector[i] <= 0.0;  // faces away from it
-      constexpr double kOut = kOutOfRange, kSelf = kShadowed, kOn = kLit;
-      state[i] = out_of_range ? kOut : (self_shadow ? kSelf : kOn);
-    }
-  }
+  void Shade(const FrameSetup& f, int n) { f.shade(this, f, n); }
 };
+
+// kShadowing: f.projector_shadowing, as a constant so that no flag is tested in the loop.
+template <bool kShadowing>
+inline __attribute__((always_inline)) void ShadeLanes(ShadedLanes* lanes, const FrameSetup& f,
+                                                      int n) {
+  ShadedLanes& s = *lanes;
+  const double cx = f.camera_world.x(), cy = f.camera_world.y(), cz = f.camera_world.z();
+  const double qx = f.projector_world.x(), qy = f.projector_world.y();
+  const double qz = f.projector_world.z();
+  const double min_range = f.min_range_m, max_range = f.max_range_m;
+  for (int i = 0; i < n; ++i) {
+    const double dd = s.dx[i] * s.dx[i] + s.dy[i] * s.dy[i] + s.dz[i] * s.dz[i];
+    const double inv_d = 1.0 / std::sqrt(dd);
+    const double nn = s.nx[i] * s.nx[i] + s.ny[i] * s.ny[i] + s.nz[i] * s.nz[i];
+    const double norm = std::sqrt(nn);
+    double ux = nn > 0.0 ? s.nx[i] / norm : s.nx[i];
+    double uy = nn > 0.0 ? s.ny[i] / norm : s.ny[i];
+    double uz = nn > 0.0 ? s.nz[i] / norm : s.nz[i];
+    double cos_c = -(ux * s.dx[i] + uy * s.dy[i] + uz * s.dz[i]) * inv_d;
+    const bool back = cos_c < 0.0;  // face the camera: a normal may point either way
+    ux = back ? -ux : ux;
+    uy = back ? -uy : uy;
+    uz = back ? -uz : uz;
+    cos_c = back ? -cos_c : cos_c;
+    s.cos_camera[i] = cos_c < 1.0 ? cos_c : 1.0;
+    s.px[i] = cx + s.t[i] * s.dx[i];
+    s.py[i] = cy + s.t[i] * s.dy[i];
+    s.pz[i] = cz + s.t[i] * s.dz[i];
+    s.tx[i] = qx - s.px[i];
+    s.ty[i] = qy - s.py[i];
+    s.tz[i] = qz - s.pz[i];
+    s.distance[i] = std::sqrt(s.tx[i] * s.tx[i] + s.ty[i] * s.ty[i] + s.tz[i] * s.tz[i]);
+    const double cos_p = (ux * s.tx[i] + uy * s.ty[i] + uz * s.tz[i]) / s.distance[i];
+    // Without projector shadowing the projector is treated as co-located with the camera.
+    s.cos_projector[i] = kShadowing ? (cos_p < 1.0 ? cos_p : 1.0) : s.cos_camera[i];
+    const bool out_of_range = (s.t[i] < min_range) | (s.t[i] > max_range);
+    const bool self_shadow = kShadowing && s.cos_projector[i] <= 0.0;  // faces away from it
+    constexpr double kOut = kOutOfRange, kSelf = kShadowed, kOn = kLit;
+    s.state[i] = out_of_range ? kOut : (self_shadow ? kSelf : kOn);
+  }
+}
+
+inline __attribute__((always_inline)) void ShadeBody(ShadedLanes* lanes, const FrameSetup& f,
+                                                     int n) {
+  if (f.projector_shadowing) {
+    ShadeLanes<true>(lanes, f, n);
+  } else {
+    ShadeLanes<false>(lanes, f, n);
+  }
+}
+void ShadeBaseline(ShadedLanes* lanes, const FrameSetup& f, int n) { ShadeBody(lanes, f, n); }
+#ifdef TANGLE_X86_KERNELS
+__attribute__((target("avx512f"))) void ShadeAvx512(ShadedLanes* lanes, const FrameSetup& f,
+                                                    int n) {
+  ShadeBody(lanes, f, n);
+}
+__attribute__((target("avx2"))) void ShadeAvx2(ShadedLanes* lanes, const FrameSetup& f, int n) {
+  ShadeBody(lanes, f, n);
+}
+#endif
+
+ShadeFunction ShadeKernel(const char* isa) {
+#ifdef TANGLE_X86_KERNELS
+  if (std::strcmp(isa, "avx512f") == 0) return ShadeAvx512;
+  if (std::strcmp(isa, "avx2") == 0) return ShadeAvx2;
+#endif
+  return ShadeBaseline;
+}
 
 // Normal of capsule c at surface point p (not normalized).
 Vec3 CapsuleNormal(const Capsule& c, const Vec3& p) {
@@ -1426,7 +1459,7 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
   if (!out) throw std::invalid_argument("SensorSimulator::Render: capture is null");
   sensor.Validate("sensor");
   ValidateSensorPose(sensor, im.bin, "sensor");
-  const FrameSetup f = MakeFrameSetup(sensor);
+  const FrameSetup f = MakeFrameSetup(sensor, im.kernel_isa);
   const NoiseSetup ns = MakeNoiseSetup(sensor, noise_seed);
   const NoiseParams& noise = sensor.noise;
   const int width = sensor.intrinsics.width;
@@ -1577,7 +1610,7 @@ std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor
     throw std::logic_error("SensorSimulator::UnoccludedPixelCounts called before Commit()");
   }
   sensor.Validate("sensor");
-  const FrameSetup f = MakeFrameSetup(sensor);
+  const FrameSetup f = MakeFrameSetup(sensor, im.kernel_isa);
   std::vector<int> counts(static_cast<std::size_t>(TubeCount()), 0);
   if (counts.empty()) return counts;
   // One pass over the image for all tubes (see CountAloneBlock) instead of one render per
