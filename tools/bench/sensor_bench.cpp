@@ -9,11 +9,16 @@
 // prints mean, median and spread of 5 repetitions of 3 frames; the counters give Mrays/s
 // (camera + projector rays) and the CPU time of all threads per frame, the label the
 // instruction set of tangle's ray-capsule kernels (SensorSimulator::KernelIsa).
+//
+//   TANGLE_EMBREE_CONFIG=isa=avx2 sensor_bench
+// pins Embree's kernels (and so tangle's, see ChooseCapsuleKernels) to narrower packets: how a
+// CPU without AVX-512 would fare, measured on this one.
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <ctime>
 #include <string>
 #include <vector>
@@ -77,9 +82,15 @@ SensorSpec PaperZivid() {
   return s;
 }
 
+// The Embree configuration from TANGLE_EMBREE_CONFIG (empty: Embree's defaults).
+std::string EmbreeConfig() {
+  const char* config = std::getenv("TANGLE_EMBREE_CONFIG");
+  return config ? config : "";
+}
+
 void BM_RenderPaperBin(benchmark::State& state) {
   const GroundTruth truth = PaperBin(static_cast<int>(state.range(0)));
-  SensorSimulator sim(truth);
+  SensorSimulator sim(truth, EmbreeConfig());
   sim.Commit();
   SensorSpec sensor = PaperZivid();
   // parts: 1 the whole frame (projector shadow rays and noise; the budget's case), 0 camera
@@ -129,7 +140,7 @@ BENCHMARK(BM_RenderPaperBin)
 void BM_CommitPaperBin(benchmark::State& state) {
   const GroundTruth truth = PaperBin(static_cast<int>(state.range(0)));
   for (auto _ : state) {
-    SensorSimulator sim(truth);
+    SensorSimulator sim(truth, EmbreeConfig());
     sim.Commit();
     benchmark::DoNotOptimize(sim.Committed());
   }
@@ -138,7 +149,7 @@ BENCHMARK(BM_CommitPaperBin)->ArgName("tubes")->Arg(30)->Unit(benchmark::kMillis
 
 void BM_VisibilityPaperBin(benchmark::State& state) {
   GroundTruth truth = PaperBin(static_cast<int>(state.range(0)));
-  SensorSimulator sim(truth);
+  SensorSimulator sim(truth, EmbreeConfig());
   sim.Commit();
   const SensorSpec sensor = PaperZivid();
   const Capture c = sim.Render(sensor, 1);
