@@ -269,6 +269,31 @@ std::vector<std::vector<OriginTerms>> MakeOriginTable(
   return table;
 }
 
+// Which ray each lane of a callback holds. tangle casts 16-wide packets whose ray i has id i;
+// Embree hands them over whole (CPUs with 16-wide packets) or in order, N rays at a time
+// (8 or 4: lanes hold rays first .. first + N - 1). Then the rays' data is read with plain
+// vector loads from `first`; otherwise through ids (any order; inactive lanes: any ray).
+struct LaneRays {
+  unsigned ids[kLanes];
+  std::size_t first = 0;  // not unsigned: first + i must not wrap, or loops do not vectorize
+  bool contiguous = false;
+
+  LaneRays(RTCRayN* ray, const int* valid, unsigned n) {
+    const unsigned id0 = RTCRayN_id(ray, n, 0);
+    unsigned moved = 0;
+    for (unsigned i = 0; i < n; ++i) {
+      const unsigned id = RTCRayN_id(ray, n, i);  // read in every lane, so the loop vectorizes
+      ids[i] = valid[i] == -1 ? id : id0 + i;
+      moved |= ids[i] ^ (id0 + i);  // not a bool: bool reductions do not vectorize
+    }
+    first = id0;
+    contiguous = moved == 0 && id0 <= kLanes - n;
+    if (!contiguous) {
+      for (unsigned i = 0; i < n; ++i) ids[i] = valid[i] == -1 ? ids[i] : 0;
+    }
+  }
+};
+
 // Per-ray terms of o + t d against the infinite cylinder around the capsule's axis:
 // |perp(o + t d)|^2 - r^2 = A t^2 + 2 B t + C. disc = B^2 - A C < 0: the ray misses the
 // capsule (its balls lie inside that cylinder).
@@ -276,21 +301,21 @@ struct CylinderTerms {
   alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];
   alignas(64) double dw[kLanes], a[kLanes], b[kLanes], disc[kLanes];
 
-  // ids: the ray of each lane, or null when lane i is ray i (then no gathers are needed).
-  __attribute__((always_inline)) void Compute(const TubeContext& context, const unsigned* ids,
+  __attribute__((always_inline)) void Compute(const TubeContext& context, const LaneRays& rays,
                                               unsigned n, const Capsule& c,
                                               const OriginTerms& ot) {
-    if (ids) {
+    if (rays.contiguous) {
+      const std::size_t first = rays.first;
       for (unsigned i = 0; i < n; ++i) {
-        dx[i] = context.dir_x[ids[i]];
-        dy[i] = context.dir_y[ids[i]];
-        dz[i] = context.dir_z[ids[i]];
+        dx[i] = context.dir_x[first + i];
+        dy[i] = context.dir_y[first + i];
+        dz[i] = context.dir_z[first + i];
       }
     } else {
       for (unsigned i = 0; i < n; ++i) {
-        dx[i] = context.dir_x[i];
-        dy[i] = context.dir_y[i];
-        dz[i] = context.dir_z[i];
+        dx[i] = context.dir_x[rays.ids[i]];
+        dy[i] = context.dir_y[rays.ids[i]];
+        dz[i] = context.dir_z[rays.ids[i]];
       }
     }
     const double wx = c.w.x(), wy = c.w.y(), wz = c.w.z();
@@ -445,9 +470,9 @@ inline __attribute__((always_inline)) bool SegmentsMayMeetCapsule(const Cylinder
 // farther than that lane's nearest hit so far (best[i], +inf: none): the same kind of cheap
 // necessary condition as SegmentsMayMeetCapsule, on [0, best] instead of [0, 1], so that
 // callbacks for capsules that every lane passes by, or meets only behind its hit, return
-// before the exact entries. Lane i is ray i (the caller checks).
+// before the exact entries. best[i] is lane i's.
 inline __attribute__((always_inline)) bool RaysMayEnterCapsule(const CylinderTerms& ct,
-                                                               const Capsule& c,
+                                                               unsigned n, const Capsule& c,
                                                                const OriginTerms& ot, double r,
                                                                const int* valid,
                                                                const double* best) {
@@ -456,7 +481,7 @@ inline __attribute__((always_inline)) bool RaysMayEnterCapsule(const CylinderTer
   const double C = ot.c_cylinder - pad * (2.0 * r + pad);
   const double s_low = -r - pad, s_high = c.length + r + pad, ow = ot.ow;
   std::int64_t may = 0;  // as wide as a double lane, so the loop vectorizes
-  for (unsigned i = 0; i < kLanes; ++i) {
+  for (unsigned i = 0; i < n; ++i) {
     const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
     const double t_max = best[i] < kFar ? best[i] * (1.0 + 1e-9) : kFar;
     const bool vertex_inside = (B <= 0.0) & (-B <= A * t_max) & (B * B - A * C >= 0.0);
@@ -521,35 +546,38 @@ inline bool CommitNearest(const RTCIntersectFunctionNArguments* args, unsigned i
   return true;
 }
 
-// CommitNearest for all kLanes lanes of a packet whose lane i is ray i, without branches:
-// lanes whose entry t[i] is nearer than their best so far take it; ties with the best so far
-// (rare: a joint entered through its shared ball) go through CommitNearest afterwards. The
-// ray's tfar only culls boxes, so it is set to t rounded up to float by a relative margin
-// (kTfarMargin > float's 2^-24 rounding) rather than to the next float up: any upper bound
-// gives the same hit, as the nearest entry is kept in double whatever the order of visits.
+// CommitNearest for the n lanes of a contiguous callback, without branches: lanes whose entry
+// t[i] is nearer than their best so far take it; ties with the best so far (rare: a joint
+// entered through its shared ball) go through CommitNearest afterwards. The ray's tfar only
+// culls boxes, so it is set to t rounded up to float by a relative margin (kTfarMargin >
+// float's 2^-24 rounding) rather than to the next float up: any upper bound gives the same
+// hit, as the nearest entry is kept in double whatever the order of visits.
 constexpr double kTfarMargin = 1.0 + 0x1.0p-22;
 inline __attribute__((always_inline)) void CommitNearerLanes(
-    const RTCIntersectFunctionNArguments* args, RTCRayN* ray, const double* t) {
+    const RTCIntersectFunctionNArguments* args, RTCRayN* ray, unsigned n, std::size_t first,
+    const double* t) {
   auto* context = reinterpret_cast<TubeContext*>(args->context);
-  float* tfar = &RTCRayN_tfar(ray, kLanes, 0);
+  float* tfar = &RTCRayN_tfar(ray, n, 0);
+  double* best_t = context->best_t + first;
+  unsigned* best_geometry = context->best_geometry + first;
+  unsigned* best_primitive = context->best_primitive + first;
   const int* valid = args->valid;
   const unsigned geometry = args->geomID, primitive = args->primID;
   std::int64_t ties = 0;  // as wide as a double lane, so the loop vectorizes
-  for (unsigned i = 0; i < kLanes; ++i) {
-    const double best = context->best_t[i];
+  for (unsigned i = 0; i < n; ++i) {
+    const double best = best_t[i];
     const bool active = valid[i] == -1;
     const bool take = active & (t[i] < best);
     ties += active & (t[i] == best) & (t[i] < std::numeric_limits<double>::infinity()) ? 1 : 0;
-    context->best_t[i] = take ? t[i] : best;
-    context->best_geometry[i] = take ? geometry : context->best_geometry[i];
-    context->best_primitive[i] = take ? primitive : context->best_primitive[i];
+    best_t[i] = take ? t[i] : best;
+    best_geometry[i] = take ? geometry : best_geometry[i];
+    best_primitive[i] = take ? primitive : best_primitive[i];
     tfar[i] = take ? static_cast<float>(t[i] * kTfarMargin) : tfar[i];
   }
   if (ties == 0) return;
-  for (unsigned i = 0; i < kLanes; ++i) {
-    if (valid[i] == -1 && t[i] == context->best_t[i] &&
-        t[i] < std::numeric_limits<double>::infinity()) {
-      CommitNearest(args, i, i, t[i]);
+  for (unsigned i = 0; i < n; ++i) {
+    if (valid[i] == -1 && t[i] == best_t[i] && t[i] < std::numeric_limits<double>::infinity()) {
+      CommitNearest(args, i, static_cast<unsigned>(first + i), t[i]);
     }
   }
 }
@@ -561,19 +589,18 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   const Capsule& c = tube->segments[args->primID];
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
-  unsigned ids[kLanes];
-  unsigned moved = 0;  // 0: lane i is ray i (a 16-wide packet as cast), inactive lanes aside
-  for (unsigned i = 0; i < n; ++i) {
-    const unsigned id = RTCRayN_id(ray, n, i);  // read in every lane, so the loop vectorizes
-    ids[i] = args->valid[i] == -1 ? id : i;     // inactive lanes: any data
-    moved |= ids[i] ^ i;                        // not a bool: bool reductions do not vectorize
-  }
+  const LaneRays rays(ray, args->valid, n);
   const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
-  ct.Compute(*context, moved == 0 ? nullptr : ids, n, c, ot);
-  if (!context->entries && n == kLanes && moved == 0 &&
-      !RaysMayEnterCapsule(ct, c, ot, tube->radius_m, args->valid, context->best_t)) {
-    return;
+  ct.Compute(*context, rays, n, c, ot);
+  if (!context->entries) {
+    alignas(64) double gathered[kLanes];
+    const double* best = context->best_t + rays.first;
+    if (!rays.contiguous) {
+      for (unsigned i = 0; i < n; ++i) gathered[i] = context->best_t[rays.ids[i]];
+      best = gathered;
+    }
+    if (!RaysMayEnterCapsule(ct, n, c, ot, tube->radius_m, args->valid, best)) return;
   }
   alignas(64) double t[kLanes];
   CapsuleEntries(ct, n, c, ot, t);
@@ -581,19 +608,20 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   if (context->entries) {
     for (unsigned i = 0; i < n; ++i) {
       if (args->valid[i] == -1 && t[i] < kInf) {
-        context->entries->push_back({ids[i], args->geomID, args->primID, t[i]});
+        context->entries->push_back({rays.ids[i], args->geomID, args->primID, t[i]});
       }
     }
     return;
   }
   // Only the ids are kept: depth and normal come from the capsule itself (CastBlock).
-  if (n == kLanes && moved == 0) {
-    CommitNearerLanes(args, ray, t);
+  if (rays.contiguous) {
+    CommitNearerLanes(args, ray, n, rays.first, t);
     return;
   }
   for (unsigned i = 0; i < n; ++i) {
-    if (args->valid[i] == -1 && t[i] < kInf && t[i] <= context->best_t[ids[i]]) {
-      CommitNearest(args, i, ids[i], t[i]);
+    const unsigned id = rays.ids[i];
+    if (args->valid[i] == -1 && t[i] < kInf && t[i] <= context->best_t[id]) {
+      CommitNearest(args, i, id, t[i]);
     }
   }
 }
@@ -605,19 +633,13 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   const Capsule& c = tube->segments[args->primID];
   const unsigned n = args->N;
   const unsigned geometry = args->geomID, primitive = args->primID;
-  unsigned ids[kLanes];
-  unsigned moved = 0;  // 0: lane i is ray i (a 16-wide packet as cast), inactive lanes aside
-  for (unsigned i = 0; i < n; ++i) {
-    const unsigned id = RTCRayN_id(args->ray, n, i);  // read in every lane (vectorizes)
-    ids[i] = args->valid[i] == -1 ? id : i;           // inactive lanes: any data
-    moved |= ids[i] ^ i;
-  }
+  const LaneRays rays(args->ray, args->valid, n);
   // The lanes this capsule may block: active, not starting on it, and (visibility pass) of
   // the one tube that may occlude. All 32-bit, so the loop vectorizes.
   alignas(64) std::int32_t tested[kLanes];
   std::int32_t any = 0;
   for (unsigned i = 0; i < n; ++i) {
-    const unsigned id = moved == 0 ? i : ids[i];  // loop-invariant test: no gathers if 0
+    const std::size_t id = rays.contiguous ? rays.first + i : rays.ids[i];  // invariant test
     const unsigned only = context->only_geometry[id];
     const bool own = (context->start_geometry[id] == geometry) &
                      (context->start_segment[id] == primitive);
@@ -628,7 +650,7 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   if (!any) return;
   const OriginTerms& ot = context->origin_terms[geometry][primitive];
   CylinderTerms ct;
-  ct.Compute(*context, moved == 0 ? nullptr : ids, n, c, ot);
+  ct.Compute(*context, rays, n, c, ot);
   if (!SegmentsMayMeetCapsule(ct, n, c, ot, tube->radius_m, tested)) return;
   alignas(64) std::int64_t meets[kLanes];  // as wide as a double: one SIMD lane each
   SegmentsMeetCapsule(ct, n, c, ot, meets);
