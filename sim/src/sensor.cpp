@@ -796,8 +796,8 @@ struct CameraPacket {
   }
 };
 
-// Projector occlusion rays, up to one per lane. Made once per task; Cast leaves every lane
-// inactive again for the next block.
+// Projector occlusion rays, up to one per lane. Made once per task; rays are added one at a
+// time (Add, then Clear after the Cast) or a whole packet at once (SetAll).
 struct ShadowPacket {
   alignas(64) int valid[kLanes];
   alignas(64) RTCRay16 ray;
@@ -843,16 +843,24 @@ struct ShadowPacket {
     context.start_segment[lane] = start_segment;
     context.only_geometry[lane] = only_geometry;
   }
-  // Casts the rays added since the last Cast; occluded[lane] says which were blocked (lanes
-  // without a ray: false).
+  // Sets every lane at once: a ray from hit i of `lanes` where cast[i] != 0 (as Add), else
+  // an inactive lane. start_geometry / start_segment as in Add, per lane.
+  void SetAll(const FrameSetup& f, const ShadedLanes& lanes, const std::int32_t* cast,
+              const unsigned* start_geometry, const unsigned* start_segment);
+  // Casts the active rays; occluded[lane] says which were blocked (lanes without a ray:
+  // false).
   void Cast(RTCScene scene, bool* occluded) {
     for (int lane = 0; lane < kLanes; ++lane) occluded[lane] = false;
     if (count == 0) return;
     rtcOccluded16(valid, scene, &context.base, &ray);
     for (int lane = 0; lane < kLanes; ++lane) {
-      if (!valid[lane]) continue;
-      occluded[lane] = ray.tfar[lane] < 0.0f;
-      Deactivate(lane);
+      occluded[lane] = valid[lane] && ray.tfar[lane] < 0.0f;
+    }
+  }
+  // Makes every lane inactive again, for the next Adds.
+  void Clear() {
+    for (int lane = 0; lane < kLanes; ++lane) {
+      if (valid[lane]) Deactivate(lane);
     }
     count = 0;
   }
@@ -968,6 +976,40 @@ ShadeFunction ShadeKernel(const char* isa) {
   return ShadeBaseline;
 }
 
+// The loop runs in SIMD registers: every lane is written, a ray as Add writes it or an
+// inactive lane (start_geometry / start_segment: RTC_INVALID_GEOMETRY_ID for lanes without a
+// hit).
+void ShadowPacket::SetAll(const FrameSetup& f, const ShadedLanes& lanes,
+                          const std::int32_t* cast, const unsigned* start_geometry,
+                          const unsigned* start_segment) {
+  const double qx = f.projector_world.x(), qy = f.projector_world.y();
+  const double qz = f.projector_world.z();
+  std::int32_t cast_count = 0;
+  for (int i = 0; i < kLanes; ++i) {
+    // A lane without a ray keeps its (finite) data and gets an empty segment, as in
+    // Deactivate: only three fields are selected, so the loop needs no branches.
+    const bool on = cast[i] != 0;
+    const double tnear = kShadowOffset_m / lanes.distance[i];
+    valid[i] = on ? -1 : 0;
+    cast_count += on ? 1 : 0;
+    ray.org_x[i] = static_cast<float>(lanes.px[i]);
+    ray.org_y[i] = static_cast<float>(lanes.py[i]);
+    ray.org_z[i] = static_cast<float>(lanes.pz[i]);
+    ray.dir_x[i] = static_cast<float>(lanes.tx[i]);
+    ray.dir_y[i] = static_cast<float>(lanes.ty[i]);
+    ray.dir_z[i] = static_cast<float>(lanes.tz[i]);
+    ray.tnear[i] = on ? static_cast<float>(tnear) : 1.0f;
+    ray.tfar[i] = on ? static_cast<float>(kShadowRayEnd) : 0.0f;
+    context.dir_x[i] = lanes.px[i] + tnear * lanes.tx[i] - qx;
+    context.dir_y[i] = lanes.py[i] + tnear * lanes.ty[i] - qy;
+    context.dir_z[i] = lanes.pz[i] + tnear * lanes.tz[i] - qz;
+    context.start_geometry[i] = start_geometry[i];
+    context.start_segment[i] = start_segment[i];
+    context.only_geometry[i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  count = cast_count;
+}
+
 // Normal of capsule c at surface point p (not normalized).
 Vec3 CapsuleNormal(const Capsule& c, const Vec3& p) {
   return p - (c.a + std::clamp((p - c.a).dot(c.w), 0.0, c.length) * c.w);
@@ -1007,21 +1049,24 @@ void CastBlock(RTCScene scene, unsigned bin_geometry,
     s.Set(lane, d, t, n);
   }
   s.Shade(f, kLanes);
+  alignas(64) std::int32_t lit[kLanes];  // lit until the projector ray says not
+  alignas(64) unsigned start_geometry[kLanes], start_segment[kLanes];
   for (int lane = 0; lane < kLanes; ++lane) {
+    lit[lane] = 0;
+    start_geometry[lane] = start_segment[lane] = RTC_INVALID_GEOMETRY_ID;
     if (!hit[lane]) continue;
     out->depth[lane] = static_cast<float>(s.t[lane]);  // the camera-frame ray has z = 1
     out->cos_camera[lane] = static_cast<float>(s.cos_camera[lane]);
     out->cos_projector[lane] = static_cast<float>(s.cos_projector[lane]);
     out->state[lane] = static_cast<std::uint8_t>(s.state[lane]);  // exact: a small integer
-    if (s.state[lane] == kLit && f.projector_shadowing) {  // lit until the projector ray says not
-      const unsigned g = camera.context.best_geometry[lane];
-      const bool tube = g != bin_geometry;
-      shadow.Add(lane, f, s.Point(lane), s.ToProjector(lane), s.distance[lane],
-                 tube ? g : RTC_INVALID_GEOMETRY_ID,
-                 tube ? camera.context.best_primitive[lane] : RTC_INVALID_GEOMETRY_ID,
-                 RTC_INVALID_GEOMETRY_ID);
+    lit[lane] = s.state[lane] == kLit;
+    const unsigned g = camera.context.best_geometry[lane];
+    if (g != bin_geometry) {
+      start_geometry[lane] = g;
+      start_segment[lane] = camera.context.best_primitive[lane];
     }
   }
+  if (f.projector_shadowing) shadow.SetAll(f, s, lit, start_geometry, start_segment);
   out->shadow_rays += shadow.count;
   bool occluded[kLanes];
   shadow.Cast(scene, occluded);
@@ -1051,6 +1096,7 @@ void CountAloneBlock(RTCScene tubes_scene, const std::vector<const TubeCapsules*
     const int used = shadow.count;
     bool occluded[kLanes];
     shadow.Cast(tubes_scene, occluded);
+    shadow.Clear();
     for (int slot = 0; slot < used; ++slot) {
       if (!occluded[slot]) ++(*counts)[tube_of_slot[slot]];
     }
