@@ -436,60 +436,33 @@ inline __attribute__((always_inline)) void SegmentsMeetCapsule(const CylinderTer
   }
 }
 
-// Whether the segment o + t d, t in [0, 1], of any lane with tested[i] may meet capsule c of
-// radius r: a cheap necessary condition for SegmentsMeetCapsule, without divisions or square
-// roots, so that the many callbacks for capsules a packet passes by return early. The
+// Whether the ray o + t d of any lane with active(i) may meet capsule c of radius r at some
+// t in [0, t_max(i)]: a cheap necessary condition for the exact tests, without divisions or
+// square roots, so that the many callbacks for capsules a packet passes by return early. The
 // capsule lies inside its infinite cylinder and within r of the slab between its nodes, so a
-// segment that meets it has a point inside the cylinder (the quadratic A t^2 + 2 B t + C is
-// <= 0 somewhere in [0, 1]: at an end, or at its vertex -B / A with B^2 >= A C) and a point
-// with axial coordinate s = ow + t dw in [-r, length + r]. Both are tested for a capsule
-// grown by kMayMeetPadding_m, far above rounding (~1e-12 m), so that no lane that the exact
-// test finds meeting is ever rejected: the answer is the same, only sooner.
+// ray that meets it at t has there a point inside the cylinder (the quadratic
+// A t^2 + 2 B t + C is <= 0 somewhere in [0, t_max]: at an end, or at its vertex -B / A with
+// B^2 >= A C) and a point with axial coordinate s = ow + t dw in [-r, length + r]. Both are
+// tested for a capsule grown by kMayMeetPadding_m, far above rounding (~1e-12 m), so that no
+// lane that the exact test finds meeting is ever rejected: the answer is the same, only
+// sooner. Shadow segments use t_max = 1; camera rays the nearest hit so far.
 constexpr double kMayMeetPadding_m = 1e-6;
-inline __attribute__((always_inline)) bool SegmentsMayMeetCapsule(const CylinderTerms& ct,
-                                                                  unsigned n, const Capsule& c,
-                                                                  const OriginTerms& ot,
-                                                                  double r,
-                                                                  const std::int32_t* tested) {
+template <typename Active, typename TMax>
+inline __attribute__((always_inline)) bool MayMeetCapsule(const CylinderTerms& ct, unsigned n,
+                                                          const Capsule& c,
+                                                          const OriginTerms& ot, double r,
+                                                          Active active, TMax t_max) {
   constexpr double pad = kMayMeetPadding_m;
   const double C = ot.c_cylinder - pad * (2.0 * r + pad);  // |o_perp|^2 - (r + pad)^2
   const double s_low = -r - pad, s_high = c.length + r + pad, ow = ot.ow;
   std::int64_t may = 0;  // as wide as a double lane, so the loop vectorizes
   for (unsigned i = 0; i < n; ++i) {
-    const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
-    const bool vertex_inside = (B <= 0.0) & (-B <= A) & (B * B - A * C >= 0.0);
-    const bool cylinder = (C <= 0.0) | (A + 2.0 * B + C <= 0.0) | vertex_inside;
-    const double s0 = ow, s1 = ow + dw;
+    const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i], t = t_max(i);
+    const bool vertex_inside = (B <= 0.0) & (-B <= A * t) & (B * B - A * C >= 0.0);
+    const bool cylinder = (C <= 0.0) | ((A * t + 2.0 * B) * t + C <= 0.0) | vertex_inside;
+    const double s0 = ow, s1 = ow + t * dw;
     const bool slab = ((s0 >= s_low) | (s1 >= s_low)) & ((s0 <= s_high) | (s1 <= s_high));
-    may += (tested[i] != 0) & cylinder & slab ? 1 : 0;
-  }
-  return may != 0;
-}
-
-// Whether the ray o + t d of any active lane may enter capsule c of radius r at a t no
-// farther than that lane's nearest hit so far (best[i], +inf: none): the same kind of cheap
-// necessary condition as SegmentsMayMeetCapsule, on [0, best] instead of [0, 1], so that
-// callbacks for capsules that every lane passes by, or meets only behind its hit, return
-// before the exact entries. best[i] is lane i's.
-inline __attribute__((always_inline)) bool RaysMayEnterCapsule(const CylinderTerms& ct,
-                                                               unsigned n, const Capsule& c,
-                                                               const OriginTerms& ot, double r,
-                                                               const int* valid,
-                                                               const double* best) {
-  constexpr double pad = kMayMeetPadding_m;
-  constexpr double kFar = 1e30;  // stands for +inf, so that no lane computes inf * 0
-  const double C = ot.c_cylinder - pad * (2.0 * r + pad);
-  const double s_low = -r - pad, s_high = c.length + r + pad, ow = ot.ow;
-  std::int64_t may = 0;  // as wide as a double lane, so the loop vectorizes
-  for (unsigned i = 0; i < n; ++i) {
-    const double A = ct.a[i], B = ct.b[i], dw = ct.dw[i];
-    const double t_max = best[i] < kFar ? best[i] * (1.0 + 1e-9) : kFar;
-    const bool vertex_inside = (B <= 0.0) & (-B <= A * t_max) & (B * B - A * C >= 0.0);
-    const bool cylinder =
-        (C <= 0.0) | ((A * t_max + 2.0 * B) * t_max + C <= 0.0) | vertex_inside;
-    const double s0 = ow, s1 = ow + t_max * dw;
-    const bool slab = ((s0 >= s_low) | (s1 >= s_low)) & ((s0 <= s_high) | (s1 <= s_high));
-    may += (valid[i] == -1) & cylinder & slab ? 1 : 0;
+    may += active(i) & cylinder & slab ? 1 : 0;
   }
   return may != 0;
 }
@@ -600,7 +573,13 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
       for (unsigned i = 0; i < n; ++i) gathered[i] = context->best_t[rays.ids[i]];
       best = gathered;
     }
-    if (!RaysMayEnterCapsule(ct, n, c, ot, tube->radius_m, args->valid, best)) return;
+    constexpr double kFar = 1e30;  // stands for +inf, so that no lane computes inf * 0
+  const int* valid = args->valid;
+  if (!MayMeetCapsule(
+          ct, n, c, ot, tube->radius_m, [valid](unsigned i) { return valid[i] == -1; },
+          [best](unsigned i) { return best[i] < kFar ? best[i] * (1.0 + 1e-9) : kFar; })) {
+    return;
+  }
   }
   alignas(64) double t[kLanes];
   CapsuleEntries(ct, n, c, ot, t);
@@ -651,7 +630,11 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   const OriginTerms& ot = context->origin_terms[geometry][primitive];
   CylinderTerms ct;
   ct.Compute(*context, rays, n, c, ot);
-  if (!SegmentsMayMeetCapsule(ct, n, c, ot, tube->radius_m, tested)) return;
+  if (!MayMeetCapsule(
+          ct, n, c, ot, tube->radius_m, [&tested](unsigned i) { return tested[i] != 0; },
+          [](unsigned) { return kShadowRayEnd; })) {
+    return;
+  }
   alignas(64) std::int64_t meets[kLanes];  // as wide as a double: one SIMD lane each
   SegmentsMeetCapsule(ct, n, c, ot, meets);
   float* tfar = &RTCRayN_tfar(args->ray, n, 0);
