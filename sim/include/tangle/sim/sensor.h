@@ -126,7 +126,8 @@ class SensorSimulator {
   std::vector<int> UnoccludedPixelCounts(const SensorSpec& sensor) const;
 
   int TubeCount() const;
-  /// The instruction set of tangle's ray-capsule kernels: "avx512f", "avx2" or "baseline"
+  /// The instruction set of tangle's SIMD kernels (ray-capsule callbacks and the shading of
+  /// hits): "avx512f", "avx2" or "baseline"
   /// (x86-64 SSE2) — the widest the CPU runs, capped by an "isa=" pin of `embree_config`
   /// (sse2, sse4.2, avx: baseline; avx2: at most avx2). Frames are the same bytes with any.
   const char* KernelIsa() const;
