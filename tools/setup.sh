@@ -25,6 +25,7 @@ packages=(
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox
+  clang-15 libfuzzer-15-dev
 )
 missing=()
 for p in "${packages[@]}"; do
