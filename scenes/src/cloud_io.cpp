@@ -99,6 +99,20 @@ double ReadBinaryValue(const char* p, const std::string& type, bool swap) {
   throw InputError(path.string() + ": " + msg);
 }
 
+// A label or pixel index that is not an integer in the range of its type is an error: the
+// cast of such a value is undefined behaviour (found by fuzzing).
+template <typename Index>
+Index IndexOrFail(const fs::path& path, std::size_t vertex, const char* what, double value) {
+  constexpr double kMax = static_cast<double>(std::numeric_limits<Index>::max());
+  if (!(value >= 0.0 && value <= kMax && value == std::floor(value))) {
+    std::ostringstream os;
+    os << "vertex " << vertex << ": " << what << " " << value << " is not an integer in [0, "
+       << +std::numeric_limits<Index>::max() << "]";
+    PlyFail(path, os.str());
+  }
+  return static_cast<Index>(value);
+}
+
 struct RawCloud {
   std::vector<Vec3f> points;
   std::vector<std::uint16_t> labels;
@@ -281,11 +295,13 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
                       ReadBinaryValue(rec + prop_offset[iz], vertex->properties[iz].type, swap)));
       }
       if (ilabel >= 0) {
-        raw.labels[i] = static_cast<std::uint16_t>(
+        raw.labels[i] = IndexOrFail<std::uint16_t>(
+            path, i, "label",
             ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap));
       }
       if (ipixel >= 0) {
-        raw.pixels[i] = static_cast<std::uint32_t>(
+        raw.pixels[i] = IndexOrFail<std::uint32_t>(
+            path, i, "pixel",
             ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
       }
     }
@@ -315,8 +331,8 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
       }
       raw.points[i] = Vec3f(static_cast<float>(values[ix]), static_cast<float>(values[iy]),
                             static_cast<float>(values[iz]));
-      if (ilabel >= 0) raw.labels[i] = static_cast<std::uint16_t>(values[ilabel]);
-      if (ipixel >= 0) raw.pixels[i] = static_cast<std::uint32_t>(values[ipixel]);
+      if (ilabel >= 0) raw.labels[i] = IndexOrFail<std::uint16_t>(path, i, "label", values[ilabel]);
+      if (ipixel >= 0) raw.pixels[i] = IndexOrFail<std::uint32_t>(path, i, "pixel", values[ipixel]);
       p = eol == std::string::npos ? data.size() : eol + 1;
     }
     if (last_element) {
@@ -335,6 +351,12 @@ Cloud AssembleCloud(const fs::path& path, RawCloud raw) {
   Cloud cloud;
   const std::size_t n = raw.points.size();
   const std::size_t W = raw.organized_width, H = raw.organized_height;
+  // A Cloud is organized only with two rows or more (cloud.h): a one-row grid would come back
+  // as an unorganized cloud holding the NaN of its missing pixels (found by fuzzing).
+  if (W > 0 && H < 2) {
+    PlyFail(path, "\"comment organized " + std::to_string(W) + " " + std::to_string(H) +
+                      "\": an organized cloud needs at least 2 rows");
+  }
   if (W > 0 && !raw.pixels.empty()) {
     cloud.width = static_cast<int>(W);
     cloud.height = static_cast<int>(H);

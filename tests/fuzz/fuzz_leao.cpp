@@ -8,9 +8,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace tangle;
   GroundTruth truth;
-  if (!fuzz::AcceptsOrRejects([&] { truth = LeaoSceneFromText(fuzz::AsText(data, size), "fuzz.txt"); })) {
-    return 0;
-  }
+  const std::string text = fuzz::AsText(data, size);
+  if (!fuzz::AcceptsOrRejects([&] { truth = LeaoSceneFromText(text, "fuzz.txt"); })) return 0;
   for (const auto& tube : truth.tubes) {
     const auto& g = tube.geometry;
     if (!(std::isfinite(g.radius_m) && g.radius_m > 0)) fuzz::Finding("Leão: bad radius accepted");

@@ -139,6 +139,37 @@ TEST(CloudIo, NaNInUnorganizedCloudRejected) {
   EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "n.ply"); }), HasSubstr("vertex 1 has a non-finite"));
 }
 
+// Found by tests/fuzz (corpus/ply/regression_organized_one_row.ply): a one-row "organized"
+// grid used to come back as an unorganized cloud with NaN points in it.
+TEST(CloudIo, OneRowOrganizedPlyRejected) {
+  test::TempDir dir;
+  test::WriteText(dir / "r.ply",
+                  "ply\nformat ascii 1.0\ncomment organized 3 1\nelement vertex 2\n"
+                  "property float x\nproperty float y\nproperty float z\nproperty uint pixel\n"
+                  "end_header\n0 0 1 0\n0.1 0 1 2\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "r.ply"); }),
+              HasSubstr("r.ply: \"comment organized 3 1\": an organized cloud needs at least 2 "
+                        "rows"));
+}
+
+// Found by tests/fuzz (corpus/ply/regression_negative_pixel.ply): a label or pixel index
+// outside its type was cast anyway, which is undefined behaviour.
+TEST(CloudIo, LabelOrPixelOutsideItsTypeRejected) {
+  test::TempDir dir;
+  const std::string header =
+      "ply\nformat ascii 1.0\ncomment organized 2 2\nelement vertex 1\nproperty float x\n"
+      "property float y\nproperty float z\nproperty float label\nproperty double pixel\n"
+      "end_header\n";
+  test::WriteText(dir / "l.ply", header + "0 0 1 -1 0\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "l.ply"); }),
+              HasSubstr("l.ply: vertex 0: label -1 is not an integer in [0, 65535]"));
+  test::WriteText(dir / "p.ply", header + "0 0 1 2 1e10\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "p.ply"); }),
+              HasSubstr("p.ply: vertex 0: pixel 1e+10 is not an integer in [0, 4294967295]"));
+  test::WriteText(dir / "f.ply", header + "0 0 1 2.5 0\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "f.ply"); }), HasSubstr("label 2.5 is not an integer"));
+}
+
 TEST(CloudIo, EmptyAndMissingCloudsRejected) {
   test::TempDir dir;
   test::WriteText(dir / "e.ply",
