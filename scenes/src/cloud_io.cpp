@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <sstream>
 
@@ -111,6 +112,37 @@ Index IndexOrFail(const fs::path& path, std::size_t vertex, const char* what, do
     PlyFail(path, os.str());
   }
   return static_cast<Index>(value);
+}
+
+// PCL's PCDReader does not stop reading header lines at DATA (PCL 1.13, readHeader): it goes
+// on while lines look like header lines, so binary data that starts with, say, "FIELDS ..."
+// redefines the fields PCL then reads with (found by fuzzing: a heap-buffer-overflow in
+// pcl::fromPCLPointCloud2). Such a file is rejected before PCL sees it.
+void CheckPcdDataStart(const fs::path& path) {
+  static const char* const kPclHeaderWords[] = {"#",     "VERSION", "FIELDS", "COLUMNS",
+                                                "SIZE",  "TYPE",    "COUNT",  "WIDTH",
+                                                "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  bool after_data = false;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty()) continue;  // PCL skips empty lines
+    const std::string word = line.substr(0, line.find_first_of("\t\r "));
+    if (!after_data) {
+      after_data = word.compare(0, 4, "DATA") == 0;
+      continue;
+    }
+    for (const char* key : kPclHeaderWords) {
+      if (word.compare(0, std::strlen(key), key) == 0) {
+        throw InputError(path.string() + ": line " + std::to_string(line_no) +
+                         ", after the DATA line, starts with \"" + key +
+                         "\": PCL would read it as a header line");
+      }
+    }
+    return;
+  }
 }
 
 struct RawCloud {
@@ -468,6 +500,7 @@ void CheckPcdHeader(const fs::path& path) {
 
 Cloud ReadPcd(const fs::path& path) {
   CheckPcdHeader(path);
+  CheckPcdDataStart(path);
   pcl::PCLPointCloud2 blob;
   const auto level = pcl::console::getVerbosityLevel();
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);  // libraries never print

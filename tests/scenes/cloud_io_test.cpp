@@ -170,6 +170,26 @@ TEST(CloudIo, LabelOrPixelOutsideItsTypeRejected) {
   EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "f.ply"); }), HasSubstr("label 2.5 is not an integer"));
 }
 
+// Found by tests/fuzz (corpus/pcd/regression_header_line_in_data.pcd): PCL's reader goes on
+// parsing header lines after DATA, so binary data starting like one redefined the fields and
+// pcl::fromPCLPointCloud2 read past its buffer.
+TEST(CloudIo, PcdDataThatPclReadsAsHeaderRejected) {
+  test::TempDir dir;
+  const std::string header =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n"
+      "POINTS 2\nDATA binary\n";
+  std::string data = "\nFIELDS x\n";
+  data.resize(24, '\0');
+  test::WriteText(dir / "h.pcd", header + data);
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "h.pcd"); }),
+              HasSubstr("h.pcd: line 11, after the DATA line, starts with \"FIELDS\""));
+  std::string good(24, '\0');
+  const float xyz[6] = {0.f, 0.f, 1.f, 0.1f, 0.f, 1.f};
+  std::memcpy(good.data(), xyz, sizeof(xyz));
+  test::WriteText(dir / "g.pcd", header + good);
+  EXPECT_EQ(ReadCloud(dir / "g.pcd", {Units::kMetres}).size(), 2u);
+}
+
 TEST(CloudIo, EmptyAndMissingCloudsRejected) {
   test::TempDir dir;
   test::WriteText(dir / "e.ply",
