@@ -154,6 +154,9 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
     root = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw InputError(source_name + ": not valid JSON (byte " + std::to_string(e.byte) + ")");
+  } catch (const nlohmann::json::out_of_range&) {
+    // A number beyond double, such as 1e999 (found by fuzzing: it escaped as a raw exception).
+    throw InputError(source_name + ": not valid JSON (a number out of the range of a double)");
   }
   const Reader r(source_name);
   const int version = r.Int(root, "", "format_version", 0);

@@ -115,6 +115,10 @@ TEST_F(TubesIo, RejectsBadFiles) {
   EXPECT_NE(error_of(j.dump()).find("/format_version"), std::string::npos);
   EXPECT_NE(error_of("{}").find("format_version"), std::string::npos);
   EXPECT_NE(error_of("[1,").find("not valid JSON"), std::string::npos);
+  // Found by tests/fuzz (corpus/tubes/regression_number_overflow.json): 1e999 escaped as
+  // nlohmann's out_of_range instead of an InputError.
+  EXPECT_EQ(error_of("{\"format_version\": 1e999}"),
+            "t.json: not valid JSON (a number out of the range of a double)");
   EXPECT_THROW(ReadTubesJson(dir_ / "missing.json"), InputError);
 }
 
