@@ -564,8 +564,10 @@ void WritePly(const fs::path& path, const Cloud& cloud) {
   if (organized) header << "comment organized " << cloud.width << " " << cloud.height << "\n";
   header << "element vertex " << keep.size() << "\n"
          << "property float x\nproperty float y\nproperty float z\n";
-  if (labelled) header << "property ushort label\n";
-  if (organized) header << "property uint pixel\n";
+  // Spellings every reader we checked keeps (Open3D's tensor reader drops ushort and uint;
+  // PCL, pcl_ply2pcd and tangle read these too; docs/file_formats.md).
+  if (labelled) header << "property uint16 label\n";
+  if (organized) header << "property int pixel\n";
   header << "end_header\n";
   const std::string h = header.str();
   const std::size_t stride = 12 + (labelled ? 2 : 0) + (organized ? 4 : 0);
