@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "tangle/scenes/error.h"
 
@@ -17,8 +19,16 @@ Vec3 AnyPerpendicular(const Vec3& d) {
 }
 
 /// Builds the swept surface of one path of the centreline graph.
+///
+/// Joints: on the outside of a bend the ring turns about the node (the node's sphere); on the
+/// inside the two cylinders meet on their mitre plane (normal d0 + d1 through the node), where
+/// the union of the capsules has its crease. Each inside vertex stops there, shared by both
+/// cylinders, instead of turning backwards through the solid: turning it would fold the
+/// surface and wind those facets inwards (15-19 % of a bent tube's triangles, issue 23).
 class PathSweeper {
  public:
+  using Ring = std::vector<std::uint32_t>;  ///< vertex indices, n of them (1 for a pole)
+
   PathSweeper(double radius, int ring_vertices, double max_step_rad, TriangleMesh& mesh)
       : r_(radius), n_(ring_vertices), max_step_(max_step_rad), mesh_(mesh) {}
 
@@ -29,79 +39,147 @@ class PathSweeper {
 
     // Start cap: from the pole at p0 - r d0 up to the equator ring at p0.
     const int cap_steps = std::max(1, static_cast<int>(std::ceil(0.5 * kPi / max_step_)));
-    int prev = Pole(p[0] - r_ * d[0], -d[0]);
-    bool prev_is_pole = true;
+    Ring prev = Pole(p[0] - r_ * d[0], -d[0]);
     for (int j = 1; j <= cap_steps; ++j) {
       const double beta = 0.5 * kPi * j / cap_steps;
-      const int ring = Ring(p[0] - r_ * std::cos(beta) * d[0], d[0], e, std::sin(beta),
-                            -std::cos(beta));
-      Connect(prev, prev_is_pole, ring, false);
-      prev = ring;
-      prev_is_pole = false;
+      Ring ring = MakeRing(p[0] - r_ * std::cos(beta) * d[0], d[0], e, std::sin(beta),
+                           -std::cos(beta));
+      Connect(prev, ring);
+      prev = std::move(ring);
     }
+    // Setback along the segment of each inside vertex at every joint (0 outside), first: a
+    // segment shorter than the setbacks at its two ends (a sharp bend on a short segment, as
+    // in Leao 2022 chains and trees) shares its length between them in proportion, so the two
+    // creases never cross; those crease vertices then lie inside the solid instead of folding
+    // the surface over.
+    std::vector<std::vector<double>> setback(p.size());
+    {
+      Vec3 e_joint = e;
+      for (std::size_t i = 0; i + 2 < p.size(); ++i) {
+        const Vec3 axis = d[i].cross(d[i + 1]);
+        const double sin_t = axis.norm();
+        if (sin_t < 1e-12) continue;
+        const Vec3 m = (d[i] + d[i + 1]).normalized();
+        const Vec3 f = d[i].cross(e_joint);
+        setback[i + 1].resize(n_);
+        for (int k = 0; k < n_; ++k) {
+          const double phi = 2.0 * kPi * k / n_;
+          const Vec3 radial = std::cos(phi) * e_joint + std::sin(phi) * f;
+          setback[i + 1][k] = std::max(0.0, r_ * radial.dot(m) / d[i].dot(m));
+        }
+        const double angle = std::atan2(sin_t, d[i].dot(d[i + 1]));
+        e_joint = (Eigen::AngleAxisd(angle, axis / sin_t) * e_joint).normalized();
+        e_joint = (e_joint - e_joint.dot(d[i + 1]) * d[i + 1]).normalized();
+      }
+    }
+    const auto other_end = [&](std::size_t node, int k) {
+      return node < setback.size() && !setback[node].empty() ? setback[node][k] : 0.0;
+    };
     for (std::size_t i = 0; i + 1 < p.size(); ++i) {
-      const int end = Ring(p[i + 1], d[i], e, 1.0, 0.0);
-      Connect(prev, false, end, false);
-      prev = end;
-      if (i + 2 == p.size()) break;
-      // Joint: turn the ring about the node from d[i] to d[i+1] (the node's sphere).
-      const Vec3 axis = d[i].cross(d[i + 1]);
+      const bool joint = i + 2 < p.size();
+      const Vec3 axis = joint ? d[i].cross(d[i + 1]) : Vec3::Zero();
       const double sin_t = axis.norm();
-      const double angle = std::atan2(sin_t, d[i].dot(d[i + 1]));
-      if (sin_t < 1e-12) continue;
-      const int steps = std::max(1, static_cast<int>(std::ceil(angle / max_step_)));
+      if (!joint || sin_t < 1e-12) {
+        Ring end = MakeRing(p[i + 1], d[i], e, 1.0, 0.0);
+        Connect(prev, end);
+        prev = std::move(end);
+        continue;
+      }
+      // Joint at q = p[i+1] from d0 to d1. A ring vertex at radial direction w (w . d0 = 0)
+      // runs along the line q + r w + s d0 and meets the mitre plane at s = -r (w.m)/(d0.m):
+      // s < 0 on the inside of the bend, where the vertex stops (setback -s).
+      const Vec3& q = p[i + 1];
+      const Vec3& d0 = d[i];
+      const Vec3& d1 = d[i + 1];
+      const double angle = std::atan2(sin_t, d0.dot(d1));
       const Vec3 unit_axis = axis / sin_t;
+      const Vec3 f = d0.cross(e);
+      std::vector<Vec3> radial(n_);
+      std::vector<bool> inside(n_);
+      Ring end(n_);
+      const double before_m = (p[i + 1] - p[i]).norm(), after_m = (p[i + 2] - p[i + 1]).norm();
+      for (int k = 0; k < n_; ++k) {
+        const double phi = 2.0 * kPi * k / n_;
+        radial[k] = std::cos(phi) * e + std::sin(phi) * f;
+        const double back = setback[i + 1][k];
+        inside[k] = back > 0.0;
+        double share = 1.0;
+        if (inside[k]) {
+          share = std::min({1.0, before_m / (back + other_end(i, k)),
+                            after_m / (back + other_end(i + 2, k))});
+        }
+        const Eigen::AngleAxisd turn(angle, unit_axis);
+        const Vec3 crease_normal = inside[k] ? (radial[k] + turn * radial[k]).normalized()
+                                             : radial[k];
+        // The crease point sits `back` behind q along d0 and as far ahead along d1; moving it
+        // along d0 - d1 scales both by `share` (towards the node, inside the solid).
+        const Vec3 towards_node = ((1.0 - share) * back / (1.0 - d0.dot(d1))) * (d0 - d1);
+        end[k] = Vertex(q + r_ * radial[k] - back * d0 + towards_node, crease_normal);
+      }
+      Connect(prev, end);
+      prev = end;
+      const int steps = std::max(1, static_cast<int>(std::ceil(angle / max_step_)));
       for (int j = 1; j <= steps; ++j) {
         const Eigen::AngleAxisd rot(angle * j / steps, unit_axis);
-        const int ring = Ring(p[i + 1], rot * d[i], rot * e, 1.0, 0.0);
-        Connect(prev, false, ring, false);
-        prev = ring;
+        Ring ring(n_);
+        for (int k = 0; k < n_; ++k) {
+          const Vec3 w = rot * radial[k];
+          ring[k] = inside[k] ? end[k] : Vertex(q + r_ * w, w);
+        }
+        Connect(prev, ring);
+        prev = std::move(ring);
       }
       e = (Eigen::AngleAxisd(angle, unit_axis) * e).normalized();
       // Re-orthogonalise against the next direction to keep the frame exact.
-      e = (e - e.dot(d[i + 1]) * d[i + 1]).normalized();
+      e = (e - e.dot(d1) * d1).normalized();
     }
     // End cap: from the last ring to the pole at p_m + r d_{m-1}.
     const Vec3& q = p.back();
     const Vec3& dl = d.back();
     for (int j = 1; j < cap_steps; ++j) {
       const double beta = 0.5 * kPi * j / cap_steps;
-      const int ring = Ring(q + r_ * std::sin(beta) * dl, dl, e, std::cos(beta), std::sin(beta));
-      Connect(prev, false, ring, false);
-      prev = ring;
+      Ring ring = MakeRing(q + r_ * std::sin(beta) * dl, dl, e, std::cos(beta), std::sin(beta));
+      Connect(prev, ring);
+      prev = std::move(ring);
     }
-    Connect(prev, false, Pole(q + r_ * dl, dl), true);
+    Connect(prev, Pole(q + r_ * dl, dl));
   }
 
  private:
+  std::uint32_t Vertex(const Vec3& at, const Vec3& normal) {
+    mesh_.vertices.push_back(at.cast<float>());
+    mesh_.normals.push_back(normal.normalized().cast<float>());
+    return static_cast<std::uint32_t>(mesh_.vertices.size()) - 1;
+  }
+
   /// Ring of n vertices at `centre` about axis `d` with radius r * radial_scale; normals
-  /// radial_scale * radial + axial * d. Returns the first vertex index.
-  int Ring(const Vec3& centre, const Vec3& d, const Vec3& e, double radial_scale, double axial) {
-    const int first = static_cast<int>(mesh_.vertices.size());
+  /// radial_scale * radial + axial * d.
+  Ring MakeRing(const Vec3& centre, const Vec3& d, const Vec3& e, double radial_scale,
+                double axial) {
+    Ring ring(n_);
     const Vec3 f = d.cross(e);
     for (int k = 0; k < n_; ++k) {
       const double phi = 2.0 * kPi * k / n_;
       const Vec3 radial = std::cos(phi) * e + std::sin(phi) * f;
-      mesh_.vertices.push_back((centre + r_ * radial_scale * radial).cast<float>());
-      mesh_.normals.push_back((radial_scale * radial + axial * d).normalized().cast<float>());
+      ring[k] = Vertex(centre + r_ * radial_scale * radial, radial_scale * radial + axial * d);
     }
-    return first;
+    return ring;
   }
 
-  int Pole(const Vec3& at, const Vec3& normal) {
-    mesh_.vertices.push_back(at.cast<float>());
-    mesh_.normals.push_back(normal.normalized().cast<float>());
-    return static_cast<int>(mesh_.vertices.size()) - 1;
-  }
+  Ring Pole(const Vec3& at, const Vec3& normal) { return Ring{Vertex(at, normal)}; }
 
-  /// Quads between ring (or pole) a and ring (or pole) b, b further along the sweep.
-  void Connect(int a, bool a_pole, int b, bool b_pole) {
+  /// Quads between ring (or pole) a and ring (or pole) b, b further along the sweep. A
+  /// triangle that names a vertex twice (both rings share it at a crease) is left out.
+  void Connect(const Ring& a, const Ring& b) {
+    const auto A = [&](int i) { return a.size() == 1 ? a[0] : a[i]; };
+    const auto B = [&](int i) { return b.size() == 1 ? b[0] : b[i]; };
+    const auto add = [&](std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+      if (x != y && y != z && z != x) mesh_.triangles.push_back({x, y, z});
+    };
     for (int k = 0; k < n_; ++k) {
       const int k1 = (k + 1) % n_;
-      const auto A = [&](int i) { return static_cast<std::uint32_t>(a_pole ? a : a + i); };
-      const auto B = [&](int i) { return static_cast<std::uint32_t>(b_pole ? b : b + i); };
-      if (!a_pole) mesh_.triangles.push_back({A(k), A(k1), B(k1)});
-      if (!b_pole) mesh_.triangles.push_back({A(k), B(k1), B(k)});
+      add(A(k), A(k1), B(k1));
+      add(A(k), B(k1), B(k));
     }
   }
 

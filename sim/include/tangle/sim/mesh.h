@@ -24,12 +24,13 @@ struct TriangleMesh {
 /// Surface of a tube in its own frame: the union of capsules around its segments
 /// (DESIGN §4). Every path of the centreline graph is swept by a circle of `tube.radius_m`
 /// with `n` vertices, n the smallest with radius (1 - cos(pi / n)) <= max_surface_error_m / 2;
-/// at each joint the ring turns about the node in steps of the same angle (a facet curved both
-/// ways then stays within max_surface_error_m),
-/// which is the joint's sphere on the outside of the bend and shares the rings (so normals
-/// are smooth); each free end has a hemispherical cap. Surfaces of the inner side of a bend
-/// and of a branch's start cap lie inside the solid: first hits of rays are still on the
-/// capsule union, within max_surface_error_m. Throws InputError if the tube is invalid or
+/// at each joint the outside half of the ring turns about the node in steps of the same angle
+/// (a facet curved both ways then stays within max_surface_error_m), which is the joint's
+/// sphere on the outside of the bend and shares the rings (so normals are smooth), while the
+/// inside half stops on the mitre plane where the two cylinders meet (the crease of the
+/// capsule union; those vertices are shared by both cylinders), so no facet is folded back
+/// or wound inwards; each free end has a hemispherical cap. A branch's start cap lies inside
+/// the solid: first hits of rays are still on the capsule union, within max_surface_error_m. Throws InputError if the tube is invalid or
 /// max_surface_error_m is not in (0, radius).
 TriangleMesh TubeMesh(const TubeGeometry& tube, double max_surface_error_m = 0.0002);
 
