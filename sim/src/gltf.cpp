@@ -151,6 +151,8 @@ std::string ModelToGlb(const tinygltf::Model& model, const std::filesystem::path
   return out.str();
 }
 
+/// A model whose only root is the node kWorldNodeName, which places tangle's Z-up world in
+/// glTF's Y-up one; AddNode hangs every node under it.
 tinygltf::Model NewModel() {
   tinygltf::Model model;
   model.asset.version = "2.0";
@@ -158,6 +160,12 @@ tinygltf::Model NewModel() {
   model.buffers.emplace_back();
   model.scenes.emplace_back();
   model.defaultScene = 0;
+  tinygltf::Node world;
+  world.name = kWorldNodeName;
+  const Eigen::Matrix4d T_gltf_world = GltfFromTangleWorld();
+  world.matrix.assign(T_gltf_world.data(), T_gltf_world.data() + 16);  // column-major
+  model.nodes.push_back(world);
+  model.scenes[0].nodes.push_back(0);
   return model;
 }
 
@@ -171,7 +179,7 @@ void AddNode(tinygltf::Model& model, const GlbNode& node) {
   }
   if (node.has_centreline) n.extras = CentrelineExtras(node.centreline);
   model.nodes.push_back(n);
-  model.scenes[0].nodes.push_back(static_cast<int>(model.nodes.size()) - 1);
+  model.nodes[0].children.push_back(static_cast<int>(model.nodes.size()) - 1);
 }
 
 // ---- reading ----
@@ -477,6 +485,15 @@ TubeGeometry DeriveCentreline(const std::vector<Vec3>& vertices, const TriangleM
 
 }  // namespace
 
+Eigen::Matrix4d GltfFromTangleWorld() {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
+  m(0, 0) = 1.0;   // X = x
+  m(1, 2) = 1.0;   // Y = z (up)
+  m(2, 1) = -1.0;  // Z = -y
+  m(3, 3) = 1.0;
+  return m;
+}
+
 const GlbNode* GlbScene::Find(const std::string& name) const {
   for (const auto& n : nodes) {
     if (n.name == name) return &n;
@@ -550,9 +567,12 @@ GlbScene ReadSceneGlb(const std::filesystem::path& path) {
       if (!child[i]) roots.push_back(static_cast<int>(i));
     }
   }
+  // glTF's world is Y up; tangle's is Z up. Every file is read into tangle's world, so a
+  // file from WriteGlb comes back with its own matrices (the two maps are exact permutations).
+  const Eigen::Matrix4d T_world_gltf = GltfFromTangleWorld().transpose();
   std::vector<std::pair<int, Eigen::Matrix4d>> stack;
   for (auto it = roots.rbegin(); it != roots.rend(); ++it) {
-    stack.push_back({*it, Eigen::Matrix4d::Identity()});
+    stack.push_back({*it, T_world_gltf});
   }
   std::size_t visited = 0;
   while (!stack.empty()) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -191,7 +192,11 @@ TEST(Gltf, ChainCentrelineFormAndMissingRadius) {
     points.emplace_back(tinygltf::Value::Array{tinygltf::Value(q.x()), tinygltf::Value(q.y()),
                                                tinygltf::Value(q.z())});
   }
-  model.nodes[0].extras = tinygltf::Value(
+  // The tube node, under the Y-up root node WriteGlb adds.
+  const auto part = std::find_if(model.nodes.begin(), model.nodes.end(),
+                                 [](const tinygltf::Node& n) { return n.name == "part"; });
+  ASSERT_NE(part, model.nodes.end());
+  part->extras = tinygltf::Value(
       tinygltf::Value::Object{{"centreline", tinygltf::Value(std::move(points))}});
   const fs::path out = dir.path() / "chain.gltf";
   ASSERT_TRUE(gltf.WriteGltfSceneToFile(&model, out.string(), true, true, true, false));

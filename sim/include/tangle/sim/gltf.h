@@ -8,6 +8,13 @@
 //   "centreline": [[x, y, z], ...]                      a chain of points, or
 //   "centreline_nodes": [[x, y, z], ...], "centreline_segments": [[i, j], ...]   a tree.
 // WriteSceneGlb writes the second form for every tube (plus "tube_id").
+//
+// Up axis: glTF 2.0 is +Y up, tangle's world (DESIGN §3) +Z up. Files written here have one
+// root node, kWorldNodeName, whose matrix GltfFromTangleWorld() maps tangle's world into
+// glTF's (X, Y, Z) = (x, z, -y); every mesh node is its child with its tangle matrix, so a
+// glTF viewer or Blender's importer shows the bin opening upwards. The reader applies the
+// inverse to every file it reads (every glTF file is Y up), so node matrices come back in
+// tangle's world, bit for bit for files written here.
 #include <array>
 #include <filesystem>
 #include <string>
@@ -19,10 +26,18 @@
 
 namespace tangle {
 
+/// Name of the root node of files written here.
+inline constexpr const char* kWorldNodeName = "tangle_world_z_up";
+
+/// The root node's matrix: tangle's Z-up world in glTF's Y-up world, (X, Y, Z) = (x, z, -y)
+/// (a rotation of -90 degrees about x). Blender's importer applies its inverse.
+Eigen::Matrix4d GltfFromTangleWorld();
+
 struct GlbNode {
   std::string name;
-  /// World matrix of the node (parents composed). For files from WriteSceneGlb it is rigid
-  /// and equals T_world_tube to the last bit of the double.
+  /// World matrix of the node in tangle's Z-up world: parents composed, then glTF's Y-up
+  /// world mapped back by the inverse of GltfFromTangleWorld(). For files from WriteSceneGlb
+  /// it is rigid and equals T_world_tube to the last bit of the double.
   Eigen::Matrix4d matrix_world = Eigen::Matrix4d::Identity();
   TriangleMesh mesh;  ///< all triangle primitives of the node's mesh, in the node frame
   std::array<float, 4> base_colour{0.8f, 0.8f, 0.8f, 1.0f};  ///< RGBA, linear
@@ -43,7 +58,8 @@ struct GlbScene {
   const GlbNode* Find(const std::string& name) const;
 };
 
-/// Writes `truth` as glTF 2.0 binary: a node "bin" (BinMesh, identity) and one node
+/// Writes `truth` as glTF 2.0 binary: under the root kWorldNodeName, a node "bin" (BinMesh,
+/// identity) and one node
 /// "tube_<id>" per tube with its TubeMesh in the tube frame, T_world_tube as the node matrix
 /// and the centreline in extras; every tube a material of its own colour (hues spread by the
 /// golden ratio). Atomic (WriteFileAtomic). Throws InputError if the folder is missing or a
