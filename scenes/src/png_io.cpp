@@ -130,6 +130,38 @@ std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* heig
   return px;
 }
 
+std::vector<std::uint8_t> ReadPng8(const fs::path& path, int* width, int* height) {
+  const std::string data = ReadFile(path);
+  if (data.size() < 8 || png_sig_cmp(reinterpret_cast<png_const_bytep>(data.data()), 0, 8)) {
+    throw InputError(path.string() + ": not a PNG file");
+  }
+  std::string error;
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
+  png_infop info = png_create_info_struct(png);
+  ReadState state{&data, 0};
+  std::vector<std::uint8_t> px;
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    throw InputError(path.string() + ": cannot decode PNG: " + error);
+  }
+  png_set_read_fn(png, &state, ReadData);
+  png_read_info(png, info);
+  const int w = static_cast<int>(png_get_image_width(png, info));
+  const int h = static_cast<int>(png_get_image_height(png, info));
+  if (png_get_bit_depth(png, info) != 8 || png_get_color_type(png, info) != PNG_COLOR_TYPE_GRAY) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    throw InputError(path.string() + ": expected an 8-bit grayscale PNG");
+  }
+  px.resize(static_cast<std::size_t>(w) * h);
+  for (int v = 0; v < h; ++v) {
+    png_read_row(png, px.data() + static_cast<std::size_t>(v) * w, nullptr);
+  }
+  png_destroy_read_struct(&png, &info, nullptr);
+  *width = w;
+  *height = h;
+  return px;
+}
+
 std::vector<std::uint16_t> DepthToPng16(const std::vector<float>& depth_m) {
   std::vector<std::uint16_t> out(depth_m.size(), 0);
   for (std::size_t i = 0; i < depth_m.size(); ++i) {

@@ -195,6 +195,7 @@ void Capture::Resize(int w, int h) {
   depth_m.assign(n, 0.0f);
   depth_exact_m.assign(n, 0.0f);
   labels.assign(n, kLabelNothing);
+  gray.assign(n, 0);
 }
 
 std::size_t Cloud::CountFinite() const {

@@ -127,6 +127,7 @@ void WriteSceneFolder(const std::filesystem::path& dir, const GeneratedScene& sc
           WritePng16(tmp / "depth.png", c.width, c.height, DepthToPng16(c.depth_m));
           WritePng16(tmp / "depth_exact.png", c.width, c.height, DepthToPng16(c.depth_exact_m));
           WritePng16(tmp / "labels.png", c.width, c.height, c.labels);
+          if (c.gray.size() == c.size()) WritePng8(tmp / "gray.png", c.width, c.height, c.gray);
         },
         [&] {
           if (outputs.glb) WriteSceneGlb(tmp / "scene.glb", scene.truth);

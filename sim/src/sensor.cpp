@@ -106,7 +106,24 @@ enum Draw : std::uint64_t {
   kDrawAxial = 3,
   kDrawOutlier = 5,
   kDrawOutlierOffset = 6,
+  kDrawGray = 7,
 };
+
+// The intensity image (Capture::gray): the projector is the only light (a structured-light
+// sensor's camera sees its own pattern; the room is dark to it), every surface Lambertian, so
+// the camera receives albedo * cos(projector incidence) / (distance to the projector)^2.
+// Exposure: a white surface facing the projector at the noise model's reference distance z_ref
+// (1.2 m, the Zivid One Plus L's nominal working distance) gives kGrayAtReference, chosen so
+// that in the paper's setup (camera 0.85 m above the floor) a tube at the rim of the 20 cm bin
+// reads ~245, just short of saturation; tubes on the floor read ~150, the floor ~65.
+// Albedos: light grey PVC conduit, dark grey polypropylene bin.
+constexpr double kAlbedoTube = 0.75;
+constexpr double kAlbedoBin = 0.35;
+constexpr double kGrayAtReference = 96.0;  // [gray level] albedo 1, normal incidence, z_ref
+// Read noise of the camera, about one level of 8 bits: one 64-bit hash cut into four 16-bit
+// uniforms, whose centred sum times sqrt(3) has unit variance (nearly Gaussian, and far
+// cheaper than an inverse CDF at 2.3 M pixels per frame).
+constexpr double kGrayNoiseLevels = 1.0;  // [gray level] standard deviation
 
 struct FrameSetup;
 struct ShadedLanes;
@@ -712,6 +729,7 @@ struct BlockResult {
   std::array<std::uint16_t, kLanes> label;  // kLabelNothing on a miss
   std::array<float, kLanes> cos_camera;
   std::array<float, kLanes> cos_projector;
+  std::array<float, kLanes> light_distance;  // [m] hit point to the light (projector)
   std::array<std::uint8_t, kLanes> state;
   int primary_rays = 0;
   int shadow_rays = 0;
@@ -1041,6 +1059,9 @@ void CastBlock(RTCScene scene, unsigned bin_geometry,
     out->depth[lane] = static_cast<float>(s.t[lane]);  // the camera-frame ray has z = 1
     out->cos_camera[lane] = static_cast<float>(s.cos_camera[lane]);
     out->cos_projector[lane] = static_cast<float>(s.cos_projector[lane]);
+    // Without projector shadowing the projector is treated as co-located with the camera.
+    out->light_distance[lane] = static_cast<float>(
+        f.projector_shadowing ? s.distance[lane] : s.t[lane] * camera.dir_world[lane].norm());
     out->state[lane] = static_cast<std::uint8_t>(s.state[lane]);  // exact: a small integer
     lit[lane] = s.state[lane] == kLit;
     const unsigned g = camera.context.best_geometry[lane];
@@ -1423,6 +1444,8 @@ namespace {
 // Per-frame noise constants.
 struct NoiseSetup {
   bool dropout = false, flying = false, axial = false, outliers = false, quantize = false;
+  bool gray = false;                // read noise on the intensity image
+  double gray_reference_m2 = 1.0;   // [m^2] z_ref^2
   double cos_dropout_start = -1.0;
   double ramp_rad = 0.0;
   std::uint64_t base = 0;
@@ -1437,6 +1460,8 @@ NoiseSetup MakeNoiseSetup(const SensorSpec& sensor, std::uint64_t noise_seed) {
   s.axial = on && n.axial && n.sigma_ref_m > 0.0;
   s.outliers = on && n.outliers && n.outlier_rate > 0.0;
   s.quantize = on && n.quantization_m > 0.0;
+  s.gray = on;
+  s.gray_reference_m2 = n.z_ref_m * n.z_ref_m;
   s.cos_dropout_start = std::cos(n.grazing_start_rad);
   s.ramp_rad = n.grazing_end_rad - n.grazing_start_rad;
   s.base = SubSeed(noise_seed, kSeedNoise);
@@ -1486,6 +1511,23 @@ bool PixelNoise(const NoiseParams& n, const NoiseSetup& ns, std::size_t i, doubl
   return true;
 }
 
+// Gray level of a hit the projector lights (see kGrayAtReference).
+std::uint8_t GrayLevel(const NoiseSetup& ns, std::size_t i, std::uint16_t label,
+                       double cos_projector, double light_distance_m) {
+  const double albedo = label == kLabelBin ? kAlbedoBin : kAlbedoTube;
+  const double cos_p = cos_projector > 0.0 ? cos_projector : 0.0;
+  double level = kGrayAtReference * albedo * cos_p * ns.gray_reference_m2 /
+                 (light_distance_m * light_distance_m);
+  if (ns.gray) {
+    const std::uint64_t bits = PixelRandom(ns.base, i).Bits(kDrawGray);
+    double sum = 0.0;
+    for (int k = 0; k < 4; ++k) sum += static_cast<double>((bits >> (16 * k)) & 0xFFFFu);
+    constexpr double kSqrt3 = 1.7320508075688772;
+    level += kGrayNoiseLevels * kSqrt3 * (sum / 65536.0 - 2.0);
+  }
+  return static_cast<std::uint8_t>(std::clamp(std::round(level), 0.0, 255.0));
+}
+
 inline void WriteMeasured(Capture* capture, std::size_t i, double z, const Vec3f& ray,
                           FrameCounts* c) {
   if (!(z > 0.0)) return;  // noise pushed it behind the camera: not measured
@@ -1525,6 +1567,7 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
   capture.depth_m.resize(n);
   capture.depth_exact_m.resize(n);
   capture.labels.resize(n);
+  capture.gray.resize(n);
   // Per-pixel PixelState, every entry written in pass 1. Kept per calling thread so that a
   // run of frames does not allocate and zero 2.3 MB each time.
   thread_local std::vector<std::uint8_t> state_buffer;
@@ -1561,6 +1604,7 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
               const auto i = static_cast<std::size_t>(pixel);
               capture.points[i] = missing;
               capture.depth_m[i] = 0.0f;
+              capture.gray[i] = 0;
               std::uint8_t st = block.state[lane];
               if (block.label[lane] == kLabelNothing) {
                 capture.depth_exact_m[i] = 0.0f;
@@ -1588,6 +1632,9 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
                   }
                   WriteMeasured(&capture, i, z, block.ray[lane], &c);
                 }
+                // Lit and in range, measured or dropped: the camera sees the light.
+                capture.gray[i] = GrayLevel(ns, i, block.label[lane], block.cos_projector[lane],
+                                            block.light_distance[lane]);
               }
               state[i] = st;
             }

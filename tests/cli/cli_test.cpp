@@ -122,7 +122,7 @@ TEST(Cli, GenerateWritesEveryFileAndIsRepeatable) {
   ASSERT_EQ(test::RunCli("generate paper_bin_3 -o " + a.string(), dir.path()).exit_code, 0);
   ASSERT_EQ(test::RunCli("generate paper_bin_3 -o " + b.string(), dir.path()).exit_code, 0);
   for (const char* f : {"spec.json", "truth.json", "cloud.ply", "cloud.pcd", "depth.png",
-                        "depth_exact.png", "labels.png", "scene.glb"}) {
+                        "depth_exact.png", "labels.png", "gray.png", "scene.glb"}) {
     ASSERT_TRUE(fs::exists(a / f)) << f;
     // Same spec + same seed => the same bytes.
     EXPECT_TRUE(ReadFile(a / f) == ReadFile(b / f)) << f << " differs between two runs";

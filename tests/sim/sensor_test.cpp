@@ -515,6 +515,7 @@ TEST(SensorDeterminism, OneAndTwoThreadsGiveByteIdenticalFrames) {
                         one.size() * sizeof(float)),
             0);
   EXPECT_EQ(one.labels, two.labels);
+  EXPECT_EQ(one.gray, two.gray);
 }
 
 TEST(SensorDeterminism, FramesDoNotDependOnTheCpuKernels) {
@@ -547,6 +548,7 @@ TEST(SensorDeterminism, FramesDoNotDependOnTheCpuKernels) {
     EXPECT_EQ(
         std::memcmp(a.depth_exact_m.data(), b.depth_exact_m.data(), a.size() * sizeof(float)), 0);
     EXPECT_EQ(a.labels, b.labels);
+    EXPECT_EQ(a.gray, b.gray);
     EXPECT_EQ(native.UnoccludedPixelCounts(sensor), pinned->UnoccludedPixelCounts(sensor));
   }
 }

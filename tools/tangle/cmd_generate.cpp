@@ -31,7 +31,7 @@ void PrintSceneSummary(const GeneratedScene& scene, const std::filesystem::path&
               scene.times.generate_s, scene.times.settle_s, scene.times.render_s,
               scene.times.write_s);
   std::printf("wrote %s/{spec.json,truth.json,cloud.ply,cloud.pcd,depth.png,depth_exact.png,"
-              "labels.png,scene.glb}\n",
+              "labels.png,gray.png,scene.glb}\n",
               dir.string().c_str());
 }
 

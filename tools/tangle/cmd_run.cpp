@@ -81,7 +81,7 @@ void AddRunCommand(CLI::App& app) {
                 "joining %.4f s, total %.3f s\n",
                 s.filtering_s, s.segmentation_s, s.fitting_s, s.joining_s, s.total_s);
     std::printf("\nfiles in %s/: spec.json truth.json cloud.ply cloud.pcd depth.png "
-                "depth_exact.png labels.png scene.glb tubes.json metrics.json\n",
+                "depth_exact.png labels.png gray.png scene.glb tubes.json metrics.json\n",
                 out.string().c_str());
   });
 }

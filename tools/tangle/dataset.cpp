@@ -203,6 +203,7 @@ std::vector<std::string> SceneFiles(const SceneOutputs& o) {
     files.push_back("depth.png");
     files.push_back("depth_exact.png");
     files.push_back("labels.png");
+    files.push_back("gray.png");
   }
   if (o.glb) files.push_back("scene.glb");
   return files;

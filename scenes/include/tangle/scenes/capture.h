@@ -27,6 +27,11 @@ struct Capture {
   /// Label of the surface the camera ray hit; kept also where the pixel is not measured,
   /// so `labels` AND finite(points) is the measured labelled set.
   std::vector<std::uint16_t> labels;
+  /// Intensity image [gray level 0-255]: the projector's light scattered back to the camera by
+  /// Lambertian surfaces (albedo x cos(projector incidence) / distance^2, plus read noise
+  /// when the noise model is on); 0 where the projector does not light the hit (shadows),
+  /// where the ray hits nothing, and outside the range gate. See sim/src/sensor.cpp.
+  std::vector<std::uint8_t> gray;
 
   std::size_t size() const { return static_cast<std::size_t>(width) * height; }
   bool Measured(std::size_t i) const { return std::isfinite(points[i].z()); }

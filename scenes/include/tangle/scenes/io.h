@@ -55,11 +55,13 @@ struct CloudReadOptions {
 /// PCL io). Rejects: truncated data, a header whose vertex count disagrees with the data,
 /// non-finite coordinates in an unorganized cloud, an empty cloud.
 Cloud ReadCloud(const fs::path& path, const CloudReadOptions& options = {});
-/// Binary little-endian PLY: float x y z, ushort label (if present), uint pixel (if
-/// organized: row-major pixel index); missing (NaN) pixels omitted; organized size in a
-/// header comment. Coordinates in metres.
+/// Binary little-endian PLY: float x y z, uint16 label (if present), int pixel (if
+/// organized: row-major pixel index; 32-bit signed, as Open3D reads no unsigned 32-bit type);
+/// missing (NaN) pixels omitted; organized size in a header comment. Coordinates in metres.
 void WritePly(const fs::path& path, const Cloud& cloud);
-/// Binary PCD, organized when the cloud is (NaN kept), PointXYZL when labelled.
+/// Binary PCD, organized when the cloud is (NaN kept), PointXYZL when labelled. Every point
+/// keeps its label, measured or not (NaN point, label of the surface its ray hit), so the
+/// label channel equals labels.png pixel for pixel.
 void WritePcd(const fs::path& path, const Cloud& cloud);
 
 /// Cloud of a capture (organized, NaN for missing pixels, labels kept).
@@ -71,6 +73,8 @@ void WritePng16(const fs::path& path, int width, int height, const std::vector<s
 /// 8-bit grayscale PNG (e.g. 0/255 masks).
 void WritePng8(const fs::path& path, int width, int height, const std::vector<std::uint8_t>& px);
 std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* height);
+/// 8-bit grayscale PNG (gray.png, masks); InputError for any other kind.
+std::vector<std::uint8_t> ReadPng8(const fs::path& path, int* width, int* height);
 /// Depth in units of 0.1 mm (0 = missing) — DESIGN §7.
 constexpr double kDepthPngScale_m = 0.0001;
 std::vector<std::uint16_t> DepthToPng16(const std::vector<float>& depth_m);
