@@ -272,7 +272,7 @@ TEST_F(DatasetCli, BopExportHasPosesInMillimetresAndAmodalMasks) {
   ASSERT_EQ(gt.size(), 2u);
   for (const std::string im : {"0", "1"}) {
     ASSERT_EQ(gt[im].size(), 1u);
-    EXPECT_EQ(gt[im][0]["obj_id"], 1);
+    EXPECT_EQ(gt[im][0]["obj_id"], 1 + std::stoi(im));  // every tube its own object
     const auto& t = gt[im][0]["cam_t_m2c"];
     // The camera is 850 mm above the bin floor; the tube frame lies near the floor.
     EXPECT_GT(t[2].get<double>(), 600.0);

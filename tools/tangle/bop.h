@@ -6,19 +6,30 @@
 // of BOP's train_pbr sets), in BOP_DIR/<split>/<scene_id:06d>/:
 //   scene_camera.json  cam_K (row-major), depth_scale 0.1 (depth PNG unit 0.1 mm, as tangle's),
 //                      cam_R_w2c, cam_t_w2c [mm] (world = tangle world frame)
-//   scene_gt.json      per tube, in truth.json order (gt_id = tube id): obj_id 1, cam_R_m2c,
-//                      cam_t_m2c [mm] — the tube frame of truth.json in the camera frame
-//   scene_gt_info.json bbox_obj, bbox_visib ([x, y, w, h], [-1,-1,-1,-1] when empty),
-//                      px_count_all, px_count_valid, px_count_visib, visib_fract
+//   scene_gt.json      per tube, in truth.json order (gt_id = tube id): obj_id, cam_R_m2c,
+//                      cam_t_m2c [mm] — the tube frame of truth.json in the camera frame.
+//                      Every tube is its own object: obj_id counts the tubes of the export
+//                      from 1, in scene order (each tube has its own procedural shape)
+//   scene_gt_info.json as bop_toolkit's calc_gt_info.py defines the fields, computed on the
+//                      exact capsules (the toolkit renders the mesh model): the tube alone on
+//                      a canvas 3 x the image (px_count_all, bbox_obj include the part outside
+//                      the image), visible where the measured distance along the ray is at
+//                      most 15 mm in front of the tube's own or missing ("bop19" mode),
+//                      bboxes [x, y, x_max - x_min, y_max - y_min] ([-1,-1,-1,-1] when empty),
+//                      px_count_valid (amodal pixels in the image with depth), visib_fract
 //   depth/IM.png       tangle's depth.png (16-bit, 0.1 mm, 0 = missing)
-//   mask/IM_GT.png     amodal silhouette (8-bit 0/255): pixels whose camera ray meets the
-//                      tube's capsules, ignoring every other object (computed here from the
-//                      truth: exact for the capsule surface tangle renders)
-//   mask_visib/IM_GT.png  visible silhouette: labels.png == 2 + tube id (first hit, also where
-//                      the projector shadows the pixel, as BOP's visibility is the camera's)
-//   tangle/IM_truth.json  the scene's truth.json: each tube has its own procedural shape, so
-//                      there is no shared object model; obj_id 1 is the class "tube"
-// BOP_DIR/camera.json holds the intrinsics and depth_scale of the first scene.
+//   gray/IM.png        tangle's gray.png (8-bit intensity, the camera's view), when present
+//   mask/IM_GT.png     amodal silhouette in the image (8-bit 0/255)
+//   mask_visib/IM_GT.png  the visible part of it by the depth test above (tangle's exact
+//                      per-ray labels stay in labels.png and truth.json)
+//   tangle/IM_truth.json  the scene's truth.json
+// BOP_DIR/models/obj_OBJ.ply: the tube's TubeMesh in its own frame [mm], binary PLY with
+//   normals; models/models_info.json: diameter (largest vertex distance), box, symmetries (a
+//   straight tube: continuous about its axis and the half turn; a bent one: none).
+// BOP_DIR/<split>_targets_bop19.json: every instance with visib_fract >= 0.1.
+// BOP_DIR/camera.json: the intrinsics and depth_scale of the first scene;
+// BOP_DIR/dataset_params.json: what the toolkit's dataset_params.py needs to register the
+//   export (docs/file_formats.md).
 // Limitation: BOP assumes a pinhole camera; lens distortion, if a preset has any, is not
 // expressed (the masks are still right, they come from tangle's own pixel rays).
 #include <filesystem>
