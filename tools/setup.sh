@@ -25,6 +25,7 @@ packages=(
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox
+  python3-open3d  # tests only: Open3D reads cloud.ply as a user would (docs/file_formats.md)
 )
 missing=()
 for p in "${packages[@]}"; do
