@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <map>
@@ -198,6 +199,7 @@ TEST(BopExport, FieldsFollowTheToolkitsDefinitions) {
   ASSERT_EQ(gt.size(), 3u);
 
   std::set<int> obj_ids;
+  double worst_count = 0.0, worst_fract = 0.0;  // reported: agreement with the recomputation
   std::set<std::array<int, 3>> expected_targets;  // scene, image, object
   int instances = 0;
   for (int im = 0; im < 3; ++im) {
@@ -261,12 +263,15 @@ TEST(BopExport, FieldsFollowTheToolkitsDefinitions) {
             << what << " " << field;
       };
       near_count("px_count_all", all.n);
+      worst_count = std::max(worst_count, std::abs(in["px_count_all"].get<int>() - all.n) /
+                                              static_cast<double>(std::max(all.n, 1)));
       near_count("px_count_visib", visib.n);
       near_count("px_count_valid", valid);
       ExpectBoxNear(in["bbox_obj"], all.Xywh(), what + " bbox_obj");
       if (visib.n > 0) ExpectBoxNear(in["bbox_visib"], visib.Xywh(), what + " bbox_visib");
       const double fract = all.n > 0 ? static_cast<double>(visib.n) / all.n : 0.0;
       EXPECT_NEAR(in["visib_fract"].get<double>(), fract, kVisibFractTolerance) << what;
+      worst_fract = std::max(worst_fract, std::abs(in["visib_fract"].get<double>() - fract));
       EXPECT_DOUBLE_EQ(in["visib_fract"].get<double>(),
                        in["px_count_all"].get<int>() > 0
                            ? in["px_count_visib"].get<double>() / in["px_count_all"].get<int>()
@@ -280,6 +285,8 @@ TEST(BopExport, FieldsFollowTheToolkitsDefinitions) {
       if (in["visib_fract"].get<double>() >= 0.1) expected_targets.insert({0, im, obj_id});
     }
   }
+  std::printf("mesh-model recomputation vs export: px_count_all within %.2f %%, visib_fract "
+              "within %.4f\n", 100.0 * worst_count, worst_fract);
   EXPECT_EQ(instances, 15);
   EXPECT_EQ(*obj_ids.begin(), 1);
   EXPECT_EQ(*obj_ids.rbegin(), 15);
