@@ -92,6 +92,8 @@ TEST(Gltf, SceneRoundTripReproducesPosesMeshesAndCentrelines) {
     ASSERT_NE(node, nullptr) << t.id;
     const double err = (node->matrix_world - t.T_world_tube.matrix()).cwiseAbs().maxCoeff();
     EXPECT_LE(err, kPoseTolerance) << "tube " << t.id;
+    // The Y-up root node and the reader's inverse are exact permutations (issue 23).
+    EXPECT_TRUE(node->matrix_world == t.T_world_tube.matrix()) << "tube " << t.id;
     const TriangleMesh expected = TubeMesh(t.geometry);
     ASSERT_EQ(node->mesh.vertices.size(), expected.vertices.size());
     EXPECT_EQ(node->mesh.triangles, expected.triangles);
