@@ -99,6 +99,17 @@ double ReadBinaryValue(const char* p, const std::string& type, bool swap) {
   throw InputError(path.string() + ": " + msg);
 }
 
+/// A vertex's `pixel` value (written as a signed int, read in any type) as an index: a
+/// negative or fractional value is an error, not a wrapped-around index.
+std::uint32_t PixelIndex(const fs::path& path, std::size_t vertex, double value) {
+  if (!(value >= 0.0 && value <= 4294967295.0) || value != std::floor(value)) {
+    std::ostringstream os;
+    os << "vertex " << vertex << ": pixel index " << value << " is not a non-negative integer";
+    PlyFail(path, os.str());
+  }
+  return static_cast<std::uint32_t>(value);
+}
+
 struct RawCloud {
   std::vector<Vec3f> points;
   std::vector<std::uint16_t> labels;
@@ -285,8 +296,8 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
             ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap));
       }
       if (ipixel >= 0) {
-        raw.pixels[i] = static_cast<std::uint32_t>(
-            ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
+        raw.pixels[i] = PixelIndex(
+            path, i, ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
       }
     }
   } else {
@@ -316,7 +327,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
       raw.points[i] = Vec3f(static_cast<float>(values[ix]), static_cast<float>(values[iy]),
                             static_cast<float>(values[iz]));
       if (ilabel >= 0) raw.labels[i] = static_cast<std::uint16_t>(values[ilabel]);
-      if (ipixel >= 0) raw.pixels[i] = static_cast<std::uint32_t>(values[ipixel]);
+      if (ipixel >= 0) raw.pixels[i] = PixelIndex(path, i, values[ipixel]);
       p = eol == std::string::npos ? data.size() : eol + 1;
     }
     if (last_element) {

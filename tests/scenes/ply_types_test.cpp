@@ -9,6 +9,7 @@
 #include <cstring>
 #include <string>
 
+#include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "test_util.h"
 
@@ -113,6 +114,33 @@ TEST(PlyTypes, WriterUsesUint16LabelAndIntPixelAndReadsItBack) {
     EXPECT_EQ(back.points[p.pixel], c.points[p.pixel]);
   }
   EXPECT_EQ(back.labels[3], 0);
+}
+
+TEST(PlyTypes, NegativePixelIndexIsABadInputNotAWrappedIndex) {
+  // `int pixel` is signed: a hand-edited file may hold -3, which must not wrap to 2^32 - 3.
+  test::TempDir dir;
+  for (const std::string format : {"ascii", "binary_little_endian"}) {
+    std::string text = Ply(format, "uint16", "int");
+    const fs::path path = dir / ("neg_" + format + ".ply");
+    if (format == "ascii") {
+      const std::size_t at = text.rfind(" 11\n");  // the last vertex's pixel
+      text.replace(at, 4, " -3\n");
+    } else {
+      const std::uint32_t minus_three = static_cast<std::uint32_t>(-3);
+      std::string tail;
+      Put(tail, minus_three, 4, false);
+      text.replace(text.size() - 4, 4, tail);
+    }
+    test::WriteText(path, text);
+    try {
+      ReadCloud(path, {Units::kMetres});
+      ADD_FAILURE() << format << ": no error";
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(path.string()), std::string::npos) << what;
+      EXPECT_NE(what.find("vertex 2: pixel index -3"), std::string::npos) << what;
+    }
+  }
 }
 
 }  // namespace
