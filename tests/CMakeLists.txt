@@ -28,3 +28,16 @@ foreach(t tangle_cli_tests tangle_accuracy_tests)
     add_dependencies(${t} tangle)
   endif()
 endforeach()
+
+# The cluster recipes (docs/cluster.md): tools/cluster/slurm_dataset.sh on a throw-away
+# single-node Slurm, and tools/cluster/k8s_dataset.yaml against the Kubernetes API schema
+# (validator installed into the build folder by tools/setup.sh). Exit 77 = skipped.
+add_test(NAME cluster.slurm_recipe
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/slurm_test.sh
+                 ${TANGLE_SOURCE_DIR} $<TARGET_FILE:tangle>)
+add_test(NAME cluster.k8s_recipe
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cluster/k8s_test.sh
+                 ${TANGLE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/k8s-validate/node_modules)
+set_tests_properties(cluster.slurm_recipe cluster.k8s_recipe PROPERTIES
+                     LABELS cluster SKIP_RETURN_CODE 77)
+set_tests_properties(cluster.slurm_recipe PROPERTIES TIMEOUT 900)

@@ -25,6 +25,7 @@ packages=(
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox
+  slurm-wlm munge
 )
 missing=()
 for p in "${packages[@]}"; do
@@ -45,6 +46,19 @@ echo "setup: configuring ($build_type) in $build_dir"
 cmake -S "$here" -B "$build_dir" -DCMAKE_BUILD_TYPE="$build_type" >/dev/null
 echo "setup: building with -j2 (PCL headers need ~1 GiB per compiler process)"
 cmake --build "$build_dir" -j2
+# The Kubernetes schema validator for the k8s recipe test (npm, pinned by its package-lock.json).
+validator="$here/tools/cluster/k8s_validate"
+if command -v npm >/dev/null; then
+  dest="$build_dir/k8s-validate"
+  if [ ! -d "$dest/node_modules" ] || ! cmp -s "$validator/package-lock.json" "$dest/package-lock.json"; then
+    echo "setup: installing the Kubernetes schema validator (npm ci) into $dest"
+    mkdir -p "$dest"
+    cp "$validator/package.json" "$validator/package-lock.json" "$dest/"
+    (cd "$dest" && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+  fi
+else
+  echo "setup: npm not found; the k8s recipe test (ctest -L cluster) will skip itself"
+fi
 echo "setup: done; the tangle program is $build_dir/tools/tangle"
 
 if [ "$run_after" -eq 1 ]; then
