@@ -4,7 +4,8 @@
 #   kubectl apply -f tools/cluster/k8s_dataset.yaml   # the shards + a suspended merge template
 #   kubectl wait --for=condition=complete --timeout=24h job/tangle-dataset
 #   kubectl create job tangle-dataset-merge --from=cronjob/tangle-dataset-merge
-# Pod i runs `tangle dataset SPEC --count COUNT -o /data/DATASET --shard i/SHARDS`. A retried
+# Pod i runs `tangle dataset SPEC --count COUNT -o /data/DATASET --shard i/SHARDS --outputs
+# OUTPUTS` (all, none or a list of ply,pcd,png,glb; docs/cluster.md). A retried
 # or evicted pod resumes its shard (complete scenes are skipped, SIGTERM finishes the scene in
 # flight within terminationGracePeriodSeconds). The merge is idempotent: run it again any time.
 apiVersion: batch/v1
@@ -30,12 +31,14 @@ spec:
               value: "10000"
             - name: SHARDS
               value: "16"
+            - name: OUTPUTS
+              value: all
             - name: OUT
               value: /data/paper_bin_10
           command: ["/bin/sh", "-c"]
           args:
             - exec tangle dataset "$SPEC" --count "$COUNT" -o "$OUT"
-              --shard "${JOB_COMPLETION_INDEX}/${SHARDS}" --threads 2
+              --shard "${JOB_COMPLETION_INDEX}/${SHARDS}" --threads 2 --outputs "$OUTPUTS"
           resources:
             requests: { cpu: "2", memory: 3Gi }
             limits: { memory: 4Gi }
