@@ -21,11 +21,11 @@ while [ $# -gt 0 ]; do
 done
 
 packages=(
+  slurm-wlm munge
   build-essential cmake pkg-config
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox
-  slurm-wlm munge
 )
 missing=()
 for p in "${packages[@]}"; do

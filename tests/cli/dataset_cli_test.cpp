@@ -106,8 +106,11 @@ TEST_F(DatasetCli, ThreadsAndShardsGiveTheSameBytesAndMergeIsIdempotent) {
   ASSERT_EQ(RunTangle(base + "--threads 1 --shard 1/2 -o " + sharded.string()).exit_code, 0);
   EXPECT_FALSE(fs::exists(sharded / "000000"));  // shard 1/2 holds index 1 only
   EXPECT_TRUE(fs::exists(sharded / "000001" / "scene.glb"));
-  EXPECT_EQ(RunTangle("dataset merge " + sharded.string()).exit_code, 1)  // shard 0 missing
-      << "merge of an incomplete dataset must say so";
+  const RunResult incomplete = RunTangle("dataset merge " + sharded.string());  // shard 0 missing
+  EXPECT_EQ(incomplete.exit_code, 1) << "merge of an incomplete dataset must say so";
+  EXPECT_NE(incomplete.output.find("2 scene(s) missing (rerun shard 0/2): 000000 000002"),
+            std::string::npos)
+      << "merge must name the missing scenes and the shard to rerun:\n" << incomplete.output;
   ASSERT_EQ(RunTangle(base + "--threads 2 --shard 0/2 -o " + sharded.string()).exit_code, 0);
   const RunResult merged = RunTangle("dataset merge " + sharded.string());
   ASSERT_EQ(merged.exit_code, 0) << merged.output;

@@ -102,7 +102,8 @@ if submit --outputs none --logs "$work/logs-missing" "$kSpec" 2 "$work/missing" 
   [ "$(job_field "$merge_id" ExitCode)" = "1:0" ] ||
     fail "merge job exit code $(job_field "$merge_id" ExitCode), want 1:0"
   grep -q "1 of 2 scenes complete" "$log" || fail "merge log does not count 1 of 2 scenes"
-  grep -q "missing.*000001" "$log" || fail "merge log does not name the missing scene 000001"
+  grep -q "missing (rerun shard 1/2): 000001" "$log" ||
+    fail "merge log does not name the missing scene 000001 and its shard 1/2"
 fi
 
 echo "== 2. time each scene here, to size the shards"

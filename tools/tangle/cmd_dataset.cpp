@@ -6,7 +6,11 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <regex>
+#include <set>
 #include <stdexcept>
+#include <string>
 
 #include "bop.h"
 #include "cli_util.h"
@@ -16,6 +20,20 @@
 
 namespace tangle::cli {
 namespace {
+
+/// The n of the folder's manifest.shard-i-of-n.json files when they all agree on it, else 0
+/// (no shard manifests, or shards of different splits).
+int ShardCountIn(const std::filesystem::path& dir) {
+  static const std::regex kName(R"(^manifest\.shard-\d+-of-(\d{1,9})\.json$)");
+  std::set<int> counts;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+    std::smatch m;
+    const std::string name = e.path().filename().string();
+    if (std::regex_match(name, m, kName)) counts.insert(std::stoi(m[1].str()));
+  }
+  return counts.size() == 1 ? *counts.begin() : 0;
+}
 
 std::atomic<bool> g_stop{false};
 
@@ -72,15 +90,31 @@ void AddDatasetCommand(CLI::App& app) {
     std::printf("merged into %s/manifest.json: %d of %d scenes complete\n",
                 opt->merge_dir.c_str(), complete, m.count);
     if (complete < m.count) {
+      // Name the scenes (the first 10) and, for a sharded dataset, the shards to rerun.
+      const int shards = ShardCountIn(opt->merge_dir);
       std::string missing;
+      std::set<int> rerun;
       int listed = 0;
       for (const auto& r : m.scenes) {
         if (r.status == "complete") continue;
         if (listed++ < 10) missing += " " + SceneName(r.index);
+        if (shards > 0) rerun.insert(r.index % shards);
       }
-      throw std::runtime_error(std::to_string(m.count - complete) +
-                               " scene(s) missing (rerun their shards):" + missing +
-                               (listed > 10 ? " ..." : ""));
+      std::string what = "rerun the dataset command";
+      if (shards > 0) {
+        what = "rerun shard";
+        if (rerun.size() > 1) what += "s";
+        int named = 0;
+        for (const int i : rerun) {
+          if (named++ == 10) {
+            what += " ...";
+            break;
+          }
+          what += " " + std::to_string(i) + "/" + std::to_string(shards);
+        }
+      }
+      throw std::runtime_error(std::to_string(m.count - complete) + " scene(s) missing (" + what +
+                               "):" + missing + (listed > 10 ? " ..." : ""));
     }
   });
 
