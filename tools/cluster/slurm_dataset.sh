@@ -8,8 +8,8 @@
 # submits an array of SHARDS tasks (task i runs `tangle dataset SPEC --count COUNT -o OUT_DIR
 # --shard i/SHARDS --outputs LIST`, byte-identical to what one machine makes) and a merge job
 # that starts once every task has ended, however it ended (afterany): it writes
-# OUT_DIR/manifest.json and exits 0, or exits 1 naming the scenes still missing. It prints both
-# job ids. Logs go to --logs DIR (default OUT_DIR/slurm-logs), appended across requeues.
+# OUT_DIR/manifest.json and exits 0, or exits 1 naming the scenes still missing and their
+# shards. It prints both job ids. Logs go to --logs DIR (default OUT_DIR/slurm-logs), appended across requeues.
 # SBATCH_OPTIONs after `--` go to the array's sbatch (e.g. --partition, --time, --account).
 #
 # A task is warned with SIGUSR1 120 s before its time limit; it then stops tangle with SIGTERM
@@ -74,12 +74,17 @@ submit() {
   local array_id merge_id
   array_id=$(TANGLE=$tangle_bin sbatch --parsable --array=0-$((shards - 1)) \
     --output="$logs/tangle-dataset-%A_%a.log" "$@" \
-    "$0" "$spec" "$count" "$out" "$outputs" "$max_requeues")
+    "$0" "$spec" "$count" "$out" "$outputs" "$max_requeues") ||
+    { echo "slurm_dataset.sh: sbatch refused the array (above); nothing submitted" >&2; exit 1; }
   array_id=${array_id%%;*}
   merge_id=$(TANGLE=$tangle_bin sbatch --parsable --job-name=tangle-dataset-merge \
     --dependency=afterany:"$array_id" --kill-on-invalid-dep=yes --cpus-per-task=1 --mem=1G \
     --time=00:30:00 --no-requeue --output="$logs/tangle-dataset-merge-%j.log" \
-    "$0" merge "$out")
+    "$0" merge "$out") || {
+    echo "slurm_dataset.sh: array job $array_id is submitted but sbatch refused the merge job" \
+      "(above); run '$tangle_bin dataset merge $out' once the array has ended" >&2
+    exit 1
+  }
   merge_id=${merge_id%%;*}
   echo "array job $array_id: $shards task(s), logs $logs/tangle-dataset-${array_id}_<task>.log"
   echo "merge job $merge_id: after every task has ended, log $logs/tangle-dataset-merge-$merge_id.log"
