@@ -8,7 +8,8 @@
 # Everything the daemons and jobs write stays under DIR. LOCAL_SLURM_CTLD_DEBUG sets slurmctld's
 # log level (default info; debug2 logs each 30 s pass over the time limits, which tests use to
 # time their submissions). The main scheduler passes every 3 s (Slurm's default is 60 s), so a
-# requeued job starts soon after it becomes eligible.
+# requeued job starts soon after it becomes eligible. Each daemon runs under `timeout`
+# (LOCAL_SLURM_MAX_S, default 1800 s), so even a caller killed with SIGKILL leaves none behind.
 
 local_slurm_dir=
 local_slurm_pids=()
@@ -48,7 +49,7 @@ local_slurm_start() {
     return 1
   fi
   local d=$local_slurm_dir
-  for tool in munged mungekey slurmctld slurmd sbatch scontrol squeue sinfo scancel; do
+  for tool in munged mungekey slurmctld slurmd sbatch scontrol squeue sinfo scancel timeout; do
     if ! command -v "$tool" >/dev/null; then
       echo "local_slurm: '$tool' not found (install Debian's slurm-wlm and munge)" >&2
       return 1
@@ -59,7 +60,8 @@ local_slurm_start() {
   mungekey --create --keyfile="$d/munge/munge.key" --force >/dev/null 2>&1 ||
     { echo "local_slurm: mungekey could not write $d/munge/munge.key" >&2; return 1; }
   chmod 0600 "$d/munge/munge.key"
-  munged --foreground --force --socket="$d/munge/munge.socket" --key-file="$d/munge/munge.key" \
+  local -a bounded=(timeout --kill-after=10 "${LOCAL_SLURM_MAX_S:-1800}")
+  "${bounded[@]}" munged --foreground --force --socket="$d/munge/munge.socket" --key-file="$d/munge/munge.key" \
     --pid-file="$d/munge/munged.pid" --log-file="$d/log/munged.log" \
     --seed-file="$d/munge/munged.seed" >>"$d/log/munged.out" 2>&1 &
   local_slurm_pids+=($!)
@@ -108,11 +110,11 @@ NodeName=tangle-node NodeHostname=$host NodeAddr=127.0.0.1 CPUs=2 RealMemory=409
 PartitionName=test Nodes=tangle-node Default=YES MaxTime=INFINITE State=UP
 CONF
   export SLURM_CONF=$d/slurm.conf
-  slurmctld -D -f "$SLURM_CONF" >>"$d/log/slurmctld.out" 2>&1 &
+  "${bounded[@]}" slurmctld -D -f "$SLURM_CONF" >>"$d/log/slurmctld.out" 2>&1 &
   local_slurm_pids+=($!)
   local_slurm_wait_for slurmctld 20 scontrol ping || {
     tail -n 5 "$d/log/slurmctld.log" "$d/log/slurmctld.out" >&2 2>/dev/null; return 1; }
-  slurmd -D -N tangle-node -f "$SLURM_CONF" >>"$d/log/slurmd.out" 2>&1 &
+  "${bounded[@]}" slurmd -D -N tangle-node -f "$SLURM_CONF" >>"$d/log/slurmd.out" 2>&1 &
   local_slurm_pids+=($!)
   local_slurm_wait_for slurmd 30 local_slurm_node_idle || {
     tail -n 5 "$d/log/slurmd.log" "$d/log/slurmd.out" >&2 2>/dev/null; return 1; }
@@ -134,9 +136,13 @@ local_slurm_stop() {
   local pid
   for ((k = ${#local_slurm_pids[@]} - 1; k >= 0; --k)); do
     pid=${local_slurm_pids[k]}
-    kill -TERM "$pid" 2>/dev/null || true
-    for ((t = 0; t < 40; ++t)); do kill -0 "$pid" 2>/dev/null || break; sleep 0.25; done
-    kill -KILL "$pid" 2>/dev/null || true
+    kill -TERM "$pid" 2>/dev/null || true  # timeout passes it on to the daemon
+    for ((t = 0; t < 80; ++t)); do kill -0 "$pid" 2>/dev/null || break; sleep 0.25; done
+    if kill -0 "$pid" 2>/dev/null; then
+      local child
+      for child in $(ps -o pid= --ppid "$pid" 2>/dev/null); do kill -KILL "$child" 2>/dev/null || true; done
+      kill -KILL "$pid" 2>/dev/null || true
+    fi
     wait "$pid" 2>/dev/null || true
   done
   # Job processes (slurmstepd and its children) detach from slurmd. Those of this cluster carry

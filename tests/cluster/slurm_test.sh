@@ -8,7 +8,7 @@
 #     scene folder is byte-identical to a local `tangle dataset` run of the same spec.
 #   usage: slurm_test.sh SOURCE_DIR TANGLE_PROGRAM
 # Exit 0 pass, 1 fail, 77 skipped (only when the Slurm or munge daemons cannot start here).
-# Takes 3-5 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
+# Takes ~3.5 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
 set -uo pipefail
 src=${1:?source dir}
 tangle=${2:?tangle program}
@@ -18,9 +18,10 @@ kSpec=paper_bin_1
 kTimeLimitMin=1  # Slurm's smallest time limit
 # Slurm checks time limits, and sends --signal warnings, in a pass every 30 s; with a lead of
 # 40 s under a 1-minute limit a running task is warned at the first pass after it started.
-# Shard 1 is submitted ~8 s before a pass, so its first run is warned ~7 s in (the scene in
-# flight is finished); a requeued run starts ~121 s after the requeue, ~25 s before a pass. Shard
-# 1 gets ~15 s of work: more than its first run does, and done by its second (or third) run.
+# Shard 1 is submitted ~8 s before a pass, so its first run is warned a few seconds in (the
+# scene in flight is finished); a requeued run starts ~121 s after the requeue, ~25 s before a
+# pass. Shard 1 gets ~15 s of work: more than its first run does, and done by its second (or
+# third) run.
 kWarnLeadS=40
 kSubmitBeforePassS=8
 kPassPeriodS=30
@@ -38,6 +39,7 @@ finish() {
   if [ "$failures" -eq 0 ]; then rm -rf "$work"; else echo "slurm_test: logs kept in $work"; fi
 }
 trap finish EXIT
+trap 'exit 1' INT TERM HUP
 
 fail() {
   echo "FAIL: $*"
