@@ -3,20 +3,21 @@
 # the shipped recipe must be valid, and copies with one planted mistake each (a wrong type, a
 # value outside an enum, an unknown field) must be refused, so a pass means something.
 #   usage: k8s_test.sh SOURCE_DIR NODE_MODULES_DIR
-# Exit 0 pass, 1 fail, 77 skipped (no node, or tools/setup.sh did not install the validator).
+# Exit 0 pass, 1 fail, 77 skipped (no node, or tools/setup.sh did not install the validator;
+# never under CI=true).
 set -uo pipefail
 src=${1:?source dir}
 modules=${2:?node_modules dir}
 recipe=$src/tools/cluster/k8s_dataset.yaml
 validator=$src/tools/cluster/k8s_validate/validate.mjs
-if ! command -v node >/dev/null; then
-  echo "SKIP: node not found (Debian's nodejs; tools/setup.sh installs the validator with npm)"
+skip() {  # under CI (CI=true, tools/setup.sh done) a missing validator is a failure
+  if [ "${CI:-}" = true ]; then echo "FAIL: $* (CI=true: this must not skip)"; exit 1; fi
+  echo "SKIP: $*"
   exit 77
-fi
-if [ ! -e "$modules/kubernetes-models/package.json" ]; then
-  echo "SKIP: $modules has no kubernetes-models (tools/setup.sh installs it with npm ci)"
-  exit 77
-fi
+}
+command -v node >/dev/null || skip "node not found (tools/setup.sh installs the validator with npm)"
+[ -e "$modules/kubernetes-models/package.json" ] ||
+  skip "$modules has no kubernetes-models (tools/setup.sh installs it with npm ci)"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 failures=0

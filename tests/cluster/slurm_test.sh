@@ -7,12 +7,14 @@
 #     warned, stops early, requeues itself and completes; the merge then succeeds and every
 #     scene folder is byte-identical to a local `tangle dataset` run of the same spec.
 #   usage: slurm_test.sh SOURCE_DIR TANGLE_PROGRAM
-# Exit 0 pass, 1 fail, 77 skipped (only when the Slurm or munge daemons cannot start here).
+# Exit 0 pass, 1 fail, 77 skipped (only when the Slurm or munge daemons cannot start here, and
+# never under CI=true).
 # Takes ~3.5 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
 set -uo pipefail
 src=${1:?source dir}
 tangle=${2:?tangle program}
 recipe=$src/tools/cluster/slurm_dataset.sh
+export PATH="$PATH:/usr/sbin:/sbin"  # slurmctld, slurmd, munged, mungekey live there
 
 kSpec=paper_bin_1
 kTimeLimitMin=1  # Slurm's smallest time limit
@@ -81,15 +83,20 @@ completed_in() {  # completed_in MANIFEST: its "complete" count (0 if absent)
 
 now_ms() { echo $(($(date +%s%N) / 1000000)); }
 
-if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
-  echo "SKIP: slurmctld or munged not found (tools/setup.sh installs Debian's slurm-wlm and munge)"
+# Skips where Slurm cannot run; under CI (CI=true, root, tools/setup.sh done) that is a failure.
+skip() {
+  if [ "${CI:-}" = true ]; then
+    echo "FAIL: $* (CI=true: .ci/run installs and can start them, so this must not skip)"
+    exit 1
+  fi
+  echo "SKIP: $*"
   exit 77
+}
+if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
+  skip "slurmctld or munged not found (tools/setup.sh installs Debian's slurm-wlm and munge)"
 fi
 export LOCAL_SLURM_CTLD_DEBUG=debug2
-if ! local_slurm_start "$work/cluster"; then
-  echo "SKIP: the Slurm daemons could not be started here (see above)"
-  exit 77
-fi
+local_slurm_start "$work/cluster" || skip "the Slurm daemons could not be started here (see above)"
 echo "slurm_test: single-node cluster up in $work/cluster ($(sinfo -h -o '%P %D %T'))"
 
 echo "== 1. a shard that never runs: the merge reports it"
