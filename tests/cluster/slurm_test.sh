@@ -99,7 +99,8 @@ export LOCAL_SLURM_CTLD_DEBUG=debug2
 local_slurm_start "$work/cluster" || skip "the Slurm daemons could not be started here (see above)"
 echo "slurm_test: single-node cluster up in $work/cluster ($(sinfo -h -o '%P %D %T'))"
 
-echo "== 1. a shard that never runs: the merge reports it"
+elapsed() { echo "$(($(date +%s) - start_s)) s in"; }
+echo "== 1. a shard that never runs: the merge reports it ($(elapsed))"
 if submit --outputs none --logs "$work/logs-missing" "$kSpec" 2 "$work/missing" 2 -- \
     --hold --time="$kTimeLimitMin" --cpus-per-task=1; then
   scancel "${array_id}_1"
@@ -115,7 +116,7 @@ if submit --outputs none --logs "$work/logs-missing" "$kSpec" 2 "$work/missing" 
     fail "merge log does not name the missing scene 000001 and its shard 1/2"
 fi
 
-echo "== 2. time each scene here, to size the shards"
+echo "== 2. time each scene here, to size the shards ($(elapsed))"
 # Two single-thread runs side by side, as the two shards will run.
 t0=$(now_ms)
 calibration_pids=()
@@ -131,7 +132,7 @@ per_shard=$(((kShardWorkS * 1000 + scene_ms - 1) / scene_ms))
 count=$((2 * per_shard))
 echo "slurm_test: $scene_ms ms a scene on one thread: $count scenes, $per_shard a shard"
 
-echo "== 3. 2 shards under a ${kTimeLimitMin}-minute limit: shard 0 requeued by hand, shard 1 times out"
+echo "== 3. 2 shards under a ${kTimeLimitMin}-minute limit: shard 0 requeued by hand, shard 1 times out ($(elapsed))"
 ctld_log=$work/cluster/log/slurmctld.log
 passes=$(grep -c "Testing job time limits" "$ctld_log")
 for ((t = 0; t < 4 * (kPassPeriodS + 5); ++t)); do
@@ -172,7 +173,7 @@ for f in "$log0" "$log1" "$logs/tangle-dataset-merge-$merge_id.log"; do
 done
 [ "$local_rc" -eq 0 ] || { fail "local reference run exited $local_rc"; cat "$work/local.out"; }
 
-echo "== checks"
+echo "== checks ($(elapsed))"
 [ "$state" = COMPLETED ] || fail "merge job ended $state, want COMPLETED"
 grep -q "$count of $count scenes complete" "$logs/tangle-dataset-merge-$merge_id.log" ||
   fail "merge log does not report $count of $count scenes complete"
