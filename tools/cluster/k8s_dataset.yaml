@@ -2,8 +2,10 @@
 # one ReadWriteMany volume (DESIGN §11). Edit image, COUNT, SHARDS (= completions) and the
 # claim, then:
 #   kubectl apply -f tools/cluster/k8s_dataset.yaml   # the shards + a suspended merge template
-#   kubectl wait --for=condition=complete --timeout=24h job/tangle-dataset
+#   kubectl wait --for=condition=complete --timeout=24h job/tangle-dataset   # (*)
 #   kubectl create job tangle-dataset-merge --from=cronjob/tangle-dataset-merge
+# (*) never returns for a Job that failed (backoffLimit spent): the merge names the missing
+# scenes and shards either way, so run it once the Job is complete or failed.
 # Pod i runs `tangle dataset SPEC --count COUNT -o /data/DATASET --shard i/SHARDS --outputs
 # OUTPUTS` (all, none or a list of ply,pcd,png,glb; docs/cluster.md). A retried
 # or evicted pod resumes its shard (complete scenes are skipped, SIGTERM finishes the scene in
