@@ -8,7 +8,8 @@
 # Everything the daemons and jobs write stays under DIR. LOCAL_SLURM_CTLD_DEBUG sets slurmctld's
 # log level (default info; debug2 logs each 30 s pass over the time limits, which tests use to
 # time their submissions). The main scheduler passes every 3 s (Slurm's default is 60 s), so a
-# requeued job starts soon after it becomes eligible. Each daemon runs under `timeout`
+# requeued job starts soon after it becomes eligible. The node offers 4 CPUs whatever the
+# machine has (config_overrides), so a test can run 3 one-CPU tasks and a merge at once. Each daemon runs under `timeout`
 # (LOCAL_SLURM_MAX_S, default 1800 s), so even a caller killed with SIGKILL leaves none behind.
 
 local_slurm_dir=
@@ -106,7 +107,7 @@ ReturnToService=2
 MinJobAge=900
 KillWait=30
 SlurmdParameters=config_overrides
-NodeName=tangle-node NodeHostname=$host NodeAddr=127.0.0.1 CPUs=2 RealMemory=4096 State=UNKNOWN
+NodeName=tangle-node NodeHostname=$host NodeAddr=127.0.0.1 CPUs=4 RealMemory=4096 State=UNKNOWN
 PartitionName=test Nodes=tangle-node Default=YES MaxTime=INFINITE State=UP
 CONF
   export SLURM_CONF=$d/slurm.conf

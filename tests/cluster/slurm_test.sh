@@ -5,7 +5,9 @@
 #  2. a 2-shard dataset under a 1-minute time limit, where shard 0 is requeued by hand
 #     (`scontrol requeue`) after its first scene and shard 1 runs into the time limit: it is
 #     warned, stops early, requeues itself and completes; the merge then succeeds and every
-#     scene folder is byte-identical to a local `tangle dataset` run of the same spec.
+#     scene folder is byte-identical to a local `tangle dataset` run of the same spec;
+#  3. meanwhile, a task whose warning is disabled (SIGCONT) reaches its hard limit: it is
+#     requeued from the limit's SIGTERM and resumes; cancelled then, it stays cancelled.
 #   usage: slurm_test.sh SOURCE_DIR TANGLE_PROGRAM
 # Exit 0 pass, 1 fail, 77 skipped (only when the Slurm or munge daemons cannot start here, and
 # never under CI=true).
@@ -30,6 +32,10 @@ kPassPeriodS=30
 kShardWorkS=15
 kMaxRequeues=3
 kMinScenesPerShard=5
+# The hard-limit task: far more work than one run under the limit (Slurm kills at the first
+# 30 s pass after the limit, so at 60-90 s), which it would take minutes to finish.
+kLimitScenes=400
+kLimitDeadlineS=330
 kMergeDeadlineS=720
 
 start_s=$(date +%s)
@@ -98,6 +104,15 @@ fi
 export LOCAL_SLURM_CTLD_DEBUG=debug2
 local_slurm_start "$work/cluster" || skip "the Slurm daemons could not be started here (see above)"
 echo "slurm_test: single-node cluster up in $work/cluster ($(sinfo -h -o '%P %D %T'))"
+
+echo "== 0. a task without the warning, left to reach its hard limit (checked at the end)"
+limit_log=
+if submit --outputs none --logs "$work/logs-limit" "$kSpec" "$kLimitScenes" "$work/limit" 1 -- \
+    --time="$kTimeLimitMin" --signal=B:CONT@1 --cpus-per-task=1; then
+  limit_task=${array_id}_0
+  limit_log=$work/logs-limit/tangle-dataset-${array_id}_0.log
+  limit_t0=$(date +%s)
+fi
 
 elapsed() { echo "$(($(date +%s) - start_s)) s in"; }
 echo "== 1. a shard that never runs: the merge reports it ($(elapsed))"
@@ -197,6 +212,32 @@ grep -q "requeueing (requeue 1 of at most $kMaxRequeues)" "$log1" || fail "shard
 grep "tangle exited" "$log1" | tail -n 1 | grep -q "tangle exited 0" ||
   fail "shard 1's last run did not finish (tangle exited 0)"
 grep -Eq "[1-9][0-9]* already complete" "$log1" || fail "shard 1's later run resumed nothing"
+# The hard-limit task: requeued from the limit's SIGTERM, resumed; a scancel is not requeued.
+if [ -n "$limit_log" ]; then
+  first_progress_after_rerun() {
+    awk '/run 2 on/ {f = 1; next} f && /^dataset: [0-9]+\/[0-9]+ scenes/ {print; exit}' "$limit_log"
+  }
+  while [ -z "$(first_progress_after_rerun)" ] && [ $(($(date +%s) - limit_t0)) -lt "$kLimitDeadlineS" ]; do
+    sleep 1
+  done
+  scancel "$limit_task"
+  limit_state=$(wait_job_end "$limit_task" 60)
+  echo "-- $(basename "$limit_log") (cancelled in its second run)"
+  grep -v '^dataset: [0-9]' "$limit_log" | sed 's/^/  | /'
+  grep -q "DUE TO TIME LIMIT" "$limit_log" || fail "the hard-limit task never reached its limit"
+  grep -q "time limit reached" "$limit_log" || fail "the hard-limit task did not see Reason=TimeLimit"
+  grep -q "requeueing (requeue 1 of at most 5)" "$limit_log" ||
+    fail "the hard-limit task did not requeue itself"
+  grep -m 1 "tangle exited" "$limit_log" | grep -q "tangle exited 130" ||
+    fail "at the hard limit tangle did not finish its scene and exit 130"
+  resumed_at=$(first_progress_after_rerun | sed -n 's/^dataset: \([0-9]*\)\/.*/\1/p')
+  [ "${resumed_at:-0}" -ge 2 ] ||
+    fail "the hard-limit task's second run did not resume (first line: $(first_progress_after_rerun))"
+  [ "$limit_state" = CANCELLED ] || fail "the cancelled task ended $limit_state, want CANCELLED"
+  [ "$(grep -c "requeueing" "$limit_log")" -eq 1 ] || fail "the cancelled task requeued itself"
+  [ "$(job_field "$limit_task" Restarts)" = 1 ] ||
+    fail "the cancelled task has Restarts=$(job_field "$limit_task" Restarts), want 1"
+fi
 # The bytes: every scene folder as one machine makes it.
 scenes_local=$(cd "$work/local" && ls -d [0-9][0-9][0-9][0-9][0-9][0-9] 2>/dev/null | wc -l)
 scenes_slurm=$(cd "$out" && ls -d [0-9][0-9][0-9][0-9][0-9][0-9] 2>/dev/null | wc -l)
