@@ -7,11 +7,12 @@
 #     warned, stops early, requeues itself and completes; the merge then succeeds and every
 #     scene folder is byte-identical to a local `tangle dataset` run of the same spec;
 #  3. meanwhile, a task whose warning is disabled (SIGCONT) reaches its hard limit: it is
-#     requeued from the limit's SIGTERM and resumes; cancelled then, it stays cancelled.
+#     requeued from the limit's SIGTERM and resumes; cancelled then, it stays cancelled; and a
+#     task with --max-requeues 0 is warned, stops, is not requeued and ends FAILED.
 #   usage: slurm_test.sh SOURCE_DIR TANGLE_PROGRAM
 # Exit 0 pass, 1 fail, 77 skipped (only when the Slurm or munge daemons cannot start here, and
 # never under CI=true).
-# Takes ~3.5 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
+# Takes ~4 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
 set -uo pipefail
 src=${1:?source dir}
 tangle=${2:?tangle program}
@@ -112,6 +113,12 @@ if submit --outputs none --logs "$work/logs-limit" "$kSpec" "$kLimitScenes" "$wo
   limit_task=${array_id}_0
   limit_log=$work/logs-limit/tangle-dataset-${array_id}_0.log
   limit_t0=$(date +%s)
+fi
+norequeue_log=
+if submit --outputs none --max-requeues 0 --logs "$work/logs-norequeue" "$kSpec" "$kLimitScenes" \
+    "$work/norequeue" 1 -- --time="$kTimeLimitMin" --signal=B:USR1@"$kWarnLeadS" --cpus-per-task=1; then
+  norequeue_task=${array_id}_0
+  norequeue_log=$work/logs-norequeue/tangle-dataset-${array_id}_0.log
 fi
 
 elapsed() { echo "$(($(date +%s) - start_s)) s in"; }
@@ -237,6 +244,19 @@ if [ -n "$limit_log" ]; then
   [ "$(grep -c "requeueing" "$limit_log")" -eq 1 ] || fail "the cancelled task requeued itself"
   [ "$(job_field "$limit_task" Restarts)" = 1 ] ||
     fail "the cancelled task has Restarts=$(job_field "$limit_task" Restarts), want 1"
+fi
+# --max-requeues 0: warned, stopped, not requeued.
+if [ -n "$norequeue_log" ]; then
+  norequeue_state=$(wait_job_end "$norequeue_task" 60)
+  echo "-- $(basename "$norequeue_log") (--max-requeues 0)"
+  grep -v '^dataset: [0-9]' "$norequeue_log" | sed 's/^/  | /'
+  grep -q "time limit near, stopping tangle" "$norequeue_log" ||
+    fail "the --max-requeues 0 task was never warned"
+  grep -q "not requeued: already requeued 0 time(s), --max-requeues 0" "$norequeue_log" ||
+    fail "the --max-requeues 0 task does not say it is not requeued"
+  ! grep -q "requeueing" "$norequeue_log" || fail "the --max-requeues 0 task requeued itself"
+  [ "$norequeue_state" = FAILED ] && [ "$(job_field "$norequeue_task" ExitCode)" = "130:0" ] ||
+    fail "the --max-requeues 0 task ended $norequeue_state $(job_field "$norequeue_task" ExitCode), want FAILED 130:0"
 fi
 # The bytes: every scene folder as one machine makes it.
 scenes_local=$(cd "$work/local" && ls -d [0-9][0-9][0-9][0-9][0-9][0-9] 2>/dev/null | wc -l)
