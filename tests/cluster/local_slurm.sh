@@ -9,8 +9,9 @@
 # log level (default info; debug2 logs each 30 s pass over the time limits, which tests use to
 # time their submissions). The main scheduler passes every 3 s (Slurm's default is 60 s), so a
 # requeued job starts soon after it becomes eligible. The node offers 4 CPUs whatever the
-# machine has (config_overrides), so a test can run 3 one-CPU tasks and a merge at once. Each daemon runs under `timeout`
-# (LOCAL_SLURM_MAX_S, default 1800 s), so even a caller killed with SIGKILL leaves none behind.
+# machine has (config_overrides), so a test can run 3 one-CPU tasks and a merge at once. Each
+# daemon runs under `timeout` (LOCAL_SLURM_MAX_S, default 1800 s), so even a caller killed with
+# SIGKILL leaves none behind.
 
 local_slurm_dir=
 local_slurm_pids=()
@@ -62,7 +63,8 @@ local_slurm_start() {
     { echo "local_slurm: mungekey could not write $d/munge/munge.key" >&2; return 1; }
   chmod 0600 "$d/munge/munge.key"
   local -a bounded=(timeout --kill-after=10 "${LOCAL_SLURM_MAX_S:-1800}")
-  "${bounded[@]}" munged --foreground --force --socket="$d/munge/munge.socket" --key-file="$d/munge/munge.key" \
+  "${bounded[@]}" munged --foreground --force --socket="$d/munge/munge.socket" \
+    --key-file="$d/munge/munge.key" \
     --pid-file="$d/munge/munged.pid" --log-file="$d/log/munged.log" \
     --seed-file="$d/munge/munged.seed" >>"$d/log/munged.out" 2>&1 &
   local_slurm_pids+=($!)

@@ -154,7 +154,8 @@ per_shard=$(((kShardWorkS * 1000 + scene_ms - 1) / scene_ms))
 count=$((2 * per_shard))
 echo "slurm_test: $scene_ms ms a scene on one thread: $count scenes, $per_shard a shard"
 
-echo "== 3. 2 shards under a ${kTimeLimitMin}-minute limit: shard 0 requeued by hand, shard 1 times out ($(elapsed))"
+echo "== 3. 2 shards under a ${kTimeLimitMin}-minute limit: shard 0 requeued by hand," \
+  "shard 1 times out ($(elapsed))"
 ctld_log=$work/cluster/log/slurmctld.log
 passes=$(grep -c "Testing job time limits" "$ctld_log")
 for ((t = 0; t < 4 * (kPassPeriodS + 5); ++t)); do
@@ -173,7 +174,8 @@ for ((t = 0; t < 240; ++t)); do
   [ "$(completed_in "$out/manifest.shard-0-of-2.json")" -ge 1 ] && break
   sleep 0.25
 done
-echo "slurm_test: shard 0 has $(completed_in "$out/manifest.shard-0-of-2.json") complete scene(s): scontrol requeue"
+echo "slurm_test: shard 0 has $(completed_in "$out/manifest.shard-0-of-2.json") complete" \
+  "scene(s): scontrol requeue"
 scontrol requeue "${array_id}_0" || fail "scontrol requeue ${array_id}_0 failed"
 
 # The local reference run waits for shard 1's requeue, when both shards sit out Slurm's delay.
@@ -256,7 +258,8 @@ if [ -n "$norequeue_log" ]; then
     fail "the --max-requeues 0 task does not say it is not requeued"
   ! grep -q "requeueing" "$norequeue_log" || fail "the --max-requeues 0 task requeued itself"
   [ "$norequeue_state" = FAILED ] && [ "$(job_field "$norequeue_task" ExitCode)" = "130:0" ] ||
-    fail "the --max-requeues 0 task ended $norequeue_state $(job_field "$norequeue_task" ExitCode), want FAILED 130:0"
+    fail "the --max-requeues 0 task ended $norequeue_state" \
+      "$(job_field "$norequeue_task" ExitCode), want FAILED 130:0"
 fi
 # The bytes: every scene folder as one machine makes it.
 scenes_local=$(cd "$work/local" && ls -d [0-9][0-9][0-9][0-9][0-9][0-9] 2>/dev/null | wc -l)

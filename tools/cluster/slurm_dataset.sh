@@ -49,7 +49,8 @@ submit() {
       *) break ;;
     esac
   done
-  [ $# -ge 4 ] || die "usage: $0 submit [--outputs LIST] [--logs DIR] [--max-requeues N] SPEC COUNT OUT_DIR SHARDS [-- SBATCH_OPTION...]"
+  [ $# -ge 4 ] || die "usage: $0 submit [--outputs LIST] [--logs DIR] [--max-requeues N]" \
+    "SPEC COUNT OUT_DIR SHARDS [-- SBATCH_OPTION...]"
   local spec=$1 count=$2 out=$3 shards=$4
   shift 4
   if [ $# -gt 0 ]; then
@@ -61,6 +62,7 @@ submit() {
   is_count "$max_requeues" 0 || die "--max-requeues '$max_requeues' must be an integer >= 0"
   count=$((10#$count)); shards=$((10#$shards)); max_requeues=$((10#$max_requeues))
   [ "$shards" -le "$count" ] || die "SHARDS $shards is more than COUNT $count (a task would have no scene)"
+  command -v sbatch >/dev/null || die "sbatch not found: submit from a Slurm login node"
   local tangle_bin
   tangle_bin=$(command -v "$TANGLE") || die "tangle program '$TANGLE' not found (set TANGLE=/path/to/tangle)"
   case "$tangle_bin" in /*) ;; *) tangle_bin="$PWD/$tangle_bin" ;; esac
@@ -101,7 +103,8 @@ merge() {
 task() {
   local spec=${1:?usage: sbatch --array=0-N $0 SPEC COUNT OUT_DIR [OUTPUTS [MAX_REQUEUES]]}
   local count=${2:?count} out=${3:?out dir} outputs=${4:-all} max_requeues=${5:-$kDefaultMaxRequeues}
-  [ -n "${SLURM_ARRAY_TASK_ID:-}" ] || die "run it as an array job (sbatch --array=0-N $0 ...) or with 'submit'"
+  [ -n "${SLURM_ARRAY_TASK_ID:-}" ] ||
+    die "run it as an array job (sbatch --array=0-N $0 ...) or with 'submit'"
   local shards=${SLURM_ARRAY_TASK_COUNT:-$((SLURM_ARRAY_TASK_MAX + 1))}
   local shard="${SLURM_ARRAY_TASK_ID}/${shards}" restarts=${SLURM_RESTART_COUNT:-0}
   # This task, not the whole array: the first task's SLURM_JOB_ID is also the array's id.
