@@ -100,8 +100,8 @@ double ReadBinaryValue(const char* p, const std::string& type, bool swap) {
   throw InputError(path.string() + ": " + msg);
 }
 
-// A label or pixel index that is not an integer in the range of its type is an error: the
-// cast of such a value is undefined behaviour (found by fuzzing).
+// A label that is not an integer in the range of its type is an error: the cast of such a
+// value is undefined behaviour (found by fuzzing; pixel indices go through PixelIndex).
 template <typename Index>
 Index IndexOrFail(const fs::path& path, std::size_t vertex, const char* what, double value) {
   constexpr double kMax = static_cast<double>(std::numeric_limits<Index>::max());
@@ -143,6 +143,17 @@ void CheckPcdDataStart(const fs::path& path) {
     }
     return;
   }
+}
+
+/// A vertex's `pixel` value (written as a signed int, read in any type) as an index: a
+/// negative or fractional value is an error, not a wrapped-around index.
+std::uint32_t PixelIndex(const fs::path& path, std::size_t vertex, double value) {
+  if (!(value >= 0.0 && value <= 4294967295.0) || value != std::floor(value)) {
+    std::ostringstream os;
+    os << "vertex " << vertex << ": pixel index " << value << " is not a non-negative integer";
+    PlyFail(path, os.str());
+  }
+  return static_cast<std::uint32_t>(value);
 }
 
 struct RawCloud {
@@ -332,9 +343,8 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
             ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap));
       }
       if (ipixel >= 0) {
-        raw.pixels[i] = IndexOrFail<std::uint32_t>(
-            path, i, "pixel",
-            ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
+        raw.pixels[i] = PixelIndex(
+            path, i, ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
       }
     }
   } else {
@@ -364,7 +374,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
       raw.points[i] = Vec3f(static_cast<float>(values[ix]), static_cast<float>(values[iy]),
                             static_cast<float>(values[iz]));
       if (ilabel >= 0) raw.labels[i] = IndexOrFail<std::uint16_t>(path, i, "label", values[ilabel]);
-      if (ipixel >= 0) raw.pixels[i] = IndexOrFail<std::uint32_t>(path, i, "pixel", values[ipixel]);
+      if (ipixel >= 0) raw.pixels[i] = PixelIndex(path, i, values[ipixel]);
       p = eol == std::string::npos ? data.size() : eol + 1;
     }
     if (last_element) {
@@ -619,8 +629,10 @@ void WritePly(const fs::path& path, const Cloud& cloud) {
   if (organized) header << "comment organized " << cloud.width << " " << cloud.height << "\n";
   header << "element vertex " << keep.size() << "\n"
          << "property float x\nproperty float y\nproperty float z\n";
-  if (labelled) header << "property ushort label\n";
-  if (organized) header << "property uint pixel\n";
+  // Spellings every reader we checked keeps (Open3D's tensor reader drops ushort and uint;
+  // PCL, pcl_ply2pcd and tangle read these too; docs/file_formats.md).
+  if (labelled) header << "property uint16 label\n";
+  if (organized) header << "property int pixel\n";
   header << "end_header\n";
   const std::string h = header.str();
   const std::size_t stride = 12 + (labelled ? 2 : 0) + (organized ? 4 : 0);

@@ -106,8 +106,11 @@ TEST_F(DatasetCli, ThreadsAndShardsGiveTheSameBytesAndMergeIsIdempotent) {
   ASSERT_EQ(RunTangle(base + "--threads 1 --shard 1/2 -o " + sharded.string()).exit_code, 0);
   EXPECT_FALSE(fs::exists(sharded / "000000"));  // shard 1/2 holds index 1 only
   EXPECT_TRUE(fs::exists(sharded / "000001" / "scene.glb"));
-  EXPECT_EQ(RunTangle("dataset merge " + sharded.string()).exit_code, 1)  // shard 0 missing
-      << "merge of an incomplete dataset must say so";
+  const RunResult incomplete = RunTangle("dataset merge " + sharded.string());  // shard 0 missing
+  EXPECT_EQ(incomplete.exit_code, 1) << "merge of an incomplete dataset must say so";
+  EXPECT_NE(incomplete.output.find("2 scene(s) missing (rerun shard 0/2): 000000 000002"),
+            std::string::npos)
+      << "merge must name the missing scenes and the shard to rerun:\n" << incomplete.output;
   ASSERT_EQ(RunTangle(base + "--threads 2 --shard 0/2 -o " + sharded.string()).exit_code, 0);
   const RunResult merged = RunTangle("dataset merge " + sharded.string());
   ASSERT_EQ(merged.exit_code, 0) << merged.output;
@@ -272,7 +275,7 @@ TEST_F(DatasetCli, BopExportHasPosesInMillimetresAndAmodalMasks) {
   ASSERT_EQ(gt.size(), 2u);
   for (const std::string im : {"0", "1"}) {
     ASSERT_EQ(gt[im].size(), 1u);
-    EXPECT_EQ(gt[im][0]["obj_id"], 1);
+    EXPECT_EQ(gt[im][0]["obj_id"], 1 + std::stoi(im));  // every tube its own object
     const auto& t = gt[im][0]["cam_t_m2c"];
     // The camera is 850 mm above the bin floor; the tube frame lies near the floor.
     EXPECT_GT(t[2].get<double>(), 600.0);
