@@ -92,6 +92,31 @@ void WritePng8(const fs::path& path, int width, int height, const std::vector<st
   WriteFileAtomic(path, bytes);
 }
 
+std::string EncodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb) {
+  if (width <= 0 || height <= 0 || rgb.size() != static_cast<std::size_t>(width) * height * 3) {
+    throw std::invalid_argument("EncodePngRgb8: image size does not match pixel count");
+  }
+  std::string bytes;
+  std::string error;
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
+  png_infop info = png_create_info_struct(png);
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    throw std::runtime_error("EncodePngRgb8: PNG encoding failed: " + error);
+  }
+  png_set_write_fn(png, &bytes, AppendData, NoFlush);
+  png_set_IHDR(png, info, width, height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_compression_level(png, 6);  // overlays are written once and embedded in pages
+  png_write_info(png, info);
+  for (int v = 0; v < height; ++v) {
+    png_write_row(png, const_cast<png_bytep>(rgb.data() + static_cast<std::size_t>(v) * width * 3));
+  }
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  return bytes;
+}
+
 std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* height) {
   const std::string data = ReadFile(path);
   if (data.size() < 8 || png_sig_cmp(reinterpret_cast<png_const_bytep>(data.data()), 0, 8)) {

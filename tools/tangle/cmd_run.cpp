@@ -5,9 +5,11 @@
 
 #include "cli_util.h"
 #include "commands.h"
+#include "report.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/perception/tubes_io.h"
+#include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/sim/scene_generator.h"
 
@@ -83,6 +85,15 @@ void AddRunCommand(CLI::App& app) {
     std::printf("\nfiles in %s/: spec.json truth.json cloud.ply cloud.pcd depth.png "
                 "depth_exact.png labels.png scene.glb tubes.json metrics.json\n",
                 out.string().c_str());
+    try {
+      ReportOptions report;
+      report.subtitle = "tangle run " + spec.name + " --seed " + std::to_string(spec.seed) +
+                        " --sensor " + spec.sensor.preset + " --pipeline " + pipeline->Name();
+      const ReportFiles f = WriteReport(out / "report.html", scene.truth, cloud, result, m, report);
+      std::printf("report: %s\n", f.html.string().c_str());
+    } catch (const InputError& e) {  // three.js not installed: the run itself is complete
+      std::fprintf(stderr, "tangle run: no report.html: %s\n", e.what());
+    }
   });
 }
 

@@ -15,5 +15,6 @@ void AddDatasetCommand(CLI::App& app);
 void AddSweepCommand(CLI::App& app);
 void AddBenchCommand(CLI::App& app);
 void AddImportLeaoCommand(CLI::App& app);
+void AddReportCommand(CLI::App& app);
 
 }  // namespace tangle::cli

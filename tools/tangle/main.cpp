@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   tangle::cli::AddSweepCommand(app);
   tangle::cli::AddBenchCommand(app);
   tangle::cli::AddImportLeaoCommand(app);
+  tangle::cli::AddReportCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

@@ -70,6 +70,8 @@ Cloud CloudFromCapture(const Capture& capture);
 void WritePng16(const fs::path& path, int width, int height, const std::vector<std::uint16_t>& px);
 /// 8-bit grayscale PNG (e.g. 0/255 masks).
 void WritePng8(const fs::path& path, int width, int height, const std::vector<std::uint8_t>& px);
+/// 8-bit RGB PNG bytes (row-major r g b), in memory (for overlays and pages embedding them).
+std::string EncodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb);
 std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* height);
 /// Depth in units of 0.1 mm (0 = missing) — DESIGN §7.
 constexpr double kDepthPngScale_m = 0.0001;

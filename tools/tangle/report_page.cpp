@@ -1,0 +1,341 @@
+// The scene report page: static HTML tables written by report.cpp, a JSON block with the
+// scene, and a script that draws it with three.js (inlined, no network) and links the tables
+// to the view. The script logs "tangle-report: rendered N points in T ms" after its first
+// frame and "tangle-report: error: ..." on any failure; the browser test reads both.
+#include "report_page.h"
+
+#include <sstream>
+
+namespace tangle::cli {
+namespace {
+
+std::string Escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+constexpr const char* kStyle = R"css(
+body { font: 14px/1.4 system-ui, sans-serif; margin: 0; color: #222; background: #fafafa; }
+header, section, footer { padding: 0 16px; }
+h1 { font-size: 20px; margin: 12px 0 2px; }
+h2 { font-size: 16px; margin: 14px 0 6px; }
+.sub { color: #555; margin: 0 0 4px; }
+.summary { margin: 4px 0 8px; }
+.grid { display: grid; grid-template-columns: minmax(0, 3fr) minmax(0, 2fr); gap: 12px; padding: 0 16px; }
+#view { width: 100%; height: 64vh; min-height: 360px; background: #1e2228; border-radius: 4px; }
+.bar { display: flex; flex-wrap: wrap; gap: 12px; align-items: center; margin: 4px 0 6px; }
+.bar label { white-space: nowrap; }
+#view-status { color: #555; margin: 4px 0; font-size: 12px; }
+#view-status.error { color: #b00; font-weight: bold; }
+.tables { max-height: 78vh; overflow: auto; }
+table.metrics { border-collapse: collapse; font-size: 13px; margin-bottom: 8px; }
+table.metrics th, table.metrics td { border-bottom: 1px solid #ddd; padding: 2px 6px; text-align: right; }
+table.metrics th { background: #eee; position: sticky; top: 0; }
+table.metrics td:nth-child(2), table.metrics td:nth-child(3) { text-align: left; }
+tr[data-tube], tr[data-perceived] { cursor: pointer; }
+tr.selected { background: #ffe9a8; }
+.swatch { display: inline-block; width: 10px; height: 10px; margin-right: 4px; border: 1px solid #0004; }
+.st-correct { color: #1e7a1e; } .st-partial { color: #c27100; }
+.st-incorrect { color: #c01818; } .st-not_visible { color: #777; }
+.legend span { margin-right: 8px; }
+.overlays { display: flex; flex-wrap: wrap; gap: 12px; }
+figure { margin: 0; flex: 1 1 420px; }
+figure img { width: 100%; image-rendering: auto; border: 1px solid #ccc; }
+figcaption { font-size: 12px; color: #555; }
+footer { font-size: 11px; color: #777; margin: 16px 0; }
+.caption { color: #444; }
+ul.worst li { margin: 2px 0; }
+)css";
+
+constexpr const char* kScript = R"js(
+(function () {
+  'use strict';
+  var statusEl = document.getElementById('view-status');
+  var failed = false;
+  function fail(message) {
+    failed = true;
+    console.error('tangle-report: error: ' + message);
+    statusEl.textContent = '3-D view unavailable: ' + message;
+    statusEl.className = 'error';
+  }
+  window.addEventListener('error', function (e) { fail(e.message); });
+  try { main(); } catch (e) { fail(e && e.message ? e.message : String(e)); }
+
+  function main() {
+    if (typeof THREE === 'undefined' || !THREE.OrbitControls) throw new Error('three.js did not load');
+    var tStart = performance.now();
+    var D = JSON.parse(document.getElementById('tangle-data').textContent);
+    function decode(b64) {
+      var s = atob(b64), u = new Uint8Array(s.length);
+      for (var i = 0; i < s.length; ++i) u[i] = s.charCodeAt(i);
+      return u.buffer;
+    }
+    // Typed arrays use the platform's byte order; every browser platform is little-endian,
+    // as the data are written.
+    var n = D.points.count;
+    var q = new Uint16Array(decode(D.points.xyz));
+    var label = new Uint16Array(decode(D.points.label));
+    var perc = new Uint16Array(decode(D.points.perceived));
+    if (q.length !== 3 * n || label.length !== n || perc.length !== n) throw new Error('point data truncated');
+    var pos = new Float32Array(3 * n);
+    var o = D.points.origin, st = D.points.step;
+    for (var i = 0; i < n; ++i) {
+      pos[3 * i] = o[0] + q[3 * i] * st[0];
+      pos[3 * i + 1] = o[1] + q[3 * i + 1] * st[1];
+      pos[3 * i + 2] = o[2] + q[3 * i + 2] * st[2];
+    }
+    function rgb(hex) { var c = new THREE.Color(hex); return [c.r, c.g, c.b]; }
+    var byLabel = {};
+    D.truth.forEach(function (t, k) { byLabel[t.label] = k; });
+    var truthRgb = D.truth.map(function (t) { return rgb(t.colour); });
+    var statusRgb = D.truth.map(function (t) { return rgb(D.colours[t.status]); });
+    var percRgb = D.perceived.map(function (p) { return rgb(p.colour); });
+    var binRgb = rgb(D.colours.bin), noneRgb = rgb(D.colours.none), unlabelledRgb = rgb(D.colours.unlabelled);
+
+    var view = document.getElementById('view');
+    var renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    if (!renderer.getContext()) throw new Error('no WebGL context');
+    renderer.setPixelRatio(window.devicePixelRatio || 1);
+    renderer.setSize(view.clientWidth, view.clientHeight);
+    view.appendChild(renderer.domElement);
+    var scene = new THREE.Scene();
+    scene.background = new THREE.Color(0x1e2228);
+    scene.add(new THREE.AmbientLight(0xffffff, 0.55));
+    var sun = new THREE.DirectionalLight(0xffffff, 0.65);
+    sun.position.set(0.3, -0.5, 1.0);
+    scene.add(sun);
+
+    var geometry = new THREE.BufferGeometry();
+    geometry.setAttribute('position', new THREE.BufferAttribute(pos, 3));
+    var colours = new Float32Array(3 * n);
+    geometry.setAttribute('color', new THREE.BufferAttribute(colours, 3));
+    var points = new THREE.Points(geometry, new THREE.PointsMaterial({
+      size: 2, sizeAttenuation: false, vertexColors: THREE.VertexColors }));
+    scene.add(points);
+
+    var unitCylinder = new THREE.CylinderGeometry(1, 1, 1, 16);
+    var yAxis = new THREE.Vector3(0, 1, 0);
+    var cylinderGroups = D.perceived.map(function (p) {
+      var group = new THREE.Group();
+      var material = new THREE.MeshLambertMaterial({ color: p.colour, transparent: true, opacity: 0.5, depthWrite: false });
+      p.cylinders.forEach(function (c) {
+        var mesh = new THREE.Mesh(unitCylinder, material);
+        mesh.position.set(c[0], c[1], c[2]);
+        mesh.quaternion.setFromUnitVectors(yAxis, new THREE.Vector3(c[3], c[4], c[5]).normalize());
+        mesh.scale.set(c[6], Math.max(c[7], 1e-4), c[6]);
+        group.add(mesh);
+      });
+      group.userData.material = material;
+      scene.add(group);
+      return group;
+    });
+    var centrelines = D.truth.map(function (t) {
+      var g = new THREE.BufferGeometry();
+      g.setAttribute('position', new THREE.BufferAttribute(new Float32Array([].concat.apply([], t.segments)), 3));
+      var line = new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color: t.colour, depthTest: false, transparent: true }));
+      line.renderOrder = 2;
+      scene.add(line);
+      return line;
+    });
+    var b = D.bin, L = b.length / 2, W = b.width / 2, H = b.height, T = b.wall;
+    var e = [];
+    [[L, W], [L + T, W + T]].forEach(function (s) {
+      var x = s[0], y = s[1];
+      var c = [[-x, -y], [x, -y], [x, y], [-x, y]];
+      for (var k = 0; k < 4; ++k) {
+        var a = c[k], d = c[(k + 1) % 4];
+        e.push(a[0], a[1], 0, d[0], d[1], 0, a[0], a[1], H, d[0], d[1], H, a[0], a[1], 0, a[0], a[1], H);
+      }
+    });
+    var binGeometry = new THREE.BufferGeometry();
+    binGeometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(e), 3));
+    var binLines = new THREE.LineSegments(binGeometry, new THREE.LineBasicMaterial({ color: 0x9aa4b0 }));
+    scene.add(binLines);
+
+    var camera = new THREE.PerspectiveCamera(40, view.clientWidth / view.clientHeight, 0.01, 50);
+    camera.up.set(0, 0, 1);
+    var target = new THREE.Vector3(0, 0, 0.3 * H);
+    var reach = 1.75 * Math.max(b.length, b.width);
+    function obliqueView() {
+      camera.position.set(target.x + 0.25 * reach, target.y - 0.6 * reach, target.z + 0.8 * reach);
+      controls.target.copy(target);
+      controls.update();
+    }
+    function sensorView() {
+      camera.position.set(D.camera[0], D.camera[1], D.camera[2]);
+      controls.target.copy(target);
+      controls.update();
+    }
+    var controls = new THREE.OrbitControls(camera, renderer.domElement);
+    controls.screenSpacePanning = true;
+    obliqueView();
+
+    var mode = 'truth', selectedTruth = -1, selectedPerceived = -1;
+    function lit(i) {
+      if (selectedTruth >= 0) return byLabel[label[i]] === selectedTruth;
+      if (selectedPerceived >= 0) return perc[i] - 1 === selectedPerceived;
+      return true;
+    }
+    function updateColours() {
+      for (var i = 0; i < n; ++i) {
+        var l = label[i], k = byLabel[l], c;
+        if (mode === 'perceived') c = perc[i] ? percRgb[perc[i] - 1] : (l === 1 ? binRgb : noneRgb);
+        else if (k === undefined) c = l === 1 ? binRgb : unlabelledRgb;
+        else c = mode === 'status' ? statusRgb[k] : truthRgb[k];
+        var f = lit(i) ? 1.0 : 0.18;
+        colours[3 * i] = f * c[0];
+        colours[3 * i + 1] = f * c[1];
+        colours[3 * i + 2] = f * c[2];
+      }
+      geometry.attributes.color.needsUpdate = true;
+      var linked = selectedTruth >= 0 ? D.truth[selectedTruth].perceived : null;
+      cylinderGroups.forEach(function (g, j) {
+        var on = selectedPerceived >= 0 ? j === selectedPerceived : (!linked || linked.indexOf(j) >= 0);
+        g.userData.material.opacity = on ? (selectedTruth >= 0 || selectedPerceived >= 0 ? 0.8 : 0.5) : 0.06;
+      });
+      centrelines.forEach(function (line, k) {
+        line.material.opacity = selectedTruth < 0 || k === selectedTruth ? 1.0 : 0.15;
+      });
+    }
+    function render() { renderer.render(scene, camera); }
+    controls.addEventListener('change', render);
+    window.addEventListener('resize', function () {
+      camera.aspect = view.clientWidth / view.clientHeight;
+      camera.updateProjectionMatrix();
+      renderer.setSize(view.clientWidth, view.clientHeight);
+      render();
+    });
+    document.querySelectorAll('input[name=colour]').forEach(function (r) {
+      r.addEventListener('change', function () { mode = r.value; updateColours(); render(); });
+    });
+    function layer(id, objects) {
+      var box = document.getElementById(id);
+      box.addEventListener('change', function () {
+        objects.forEach(function (x) { x.visible = box.checked; });
+        render();
+      });
+    }
+    layer('show-points', [points]);
+    layer('show-cylinders', cylinderGroups);
+    layer('show-centrelines', centrelines);
+    layer('show-bin', [binLines]);
+    document.getElementById('view-oblique').addEventListener('click', function () { obliqueView(); render(); });
+    document.getElementById('view-sensor').addEventListener('click', function () { sensorView(); render(); });
+    function selectRow(row) {
+      document.querySelectorAll('tr.selected').forEach(function (r) { if (r !== row) r.classList.remove('selected'); });
+      if (row) row.classList.toggle('selected');
+    }
+    document.querySelectorAll('tr[data-tube]').forEach(function (row) {
+      row.addEventListener('click', function () {
+        var k = Number(row.getAttribute('data-tube'));
+        selectedTruth = selectedTruth === k ? -1 : k;
+        selectedPerceived = -1;
+        selectRow(row);
+        updateColours();
+        render();
+      });
+    });
+    document.querySelectorAll('tr[data-perceived]').forEach(function (row) {
+      row.addEventListener('click', function () {
+        var j = Number(row.getAttribute('data-perceived'));
+        selectedPerceived = selectedPerceived === j ? -1 : j;
+        selectedTruth = -1;
+        selectRow(row);
+        updateColours();
+        render();
+      });
+    });
+
+    updateColours();
+    render();
+    if (failed) return;
+    var ms = performance.now();
+    console.log('tangle-report: page and three.js parsed at ' + tStart.toFixed(0) + ' ms, first frame ' +
+        (ms - tStart).toFixed(0) + ' ms later');
+    statusEl.textContent = n + ' points shown (' + document.body.getAttribute('data-stride') +
+        '), ' + D.perceived.length + ' perceived tubes; drag to orbit, wheel to zoom, right-drag to pan; ' +
+        'first frame ' + ms.toFixed(0) + ' ms after opening.';
+    document.body.setAttribute('data-rendered', String(n));
+    var r = renderer.domElement.getBoundingClientRect();
+    console.log('tangle-report: canvas ' + Math.round(r.left) + ' ' + Math.round(r.top) + ' ' +
+        Math.round(r.width) + ' ' + Math.round(r.height));
+    console.log('tangle-report: rendered ' + n + ' points in ' + ms.toFixed(0) + ' ms');
+  }
+})();
+)js";
+
+}  // namespace
+
+const char* const kThreeJsLicence = R"(three.js r111, from Debian's libjs-three (three.min.js and
+examples/js/controls/OrbitControls.js), inlined unchanged.
+The MIT License. Copyright (c) 2010-2017 three.js authors.
+Permission is hereby granted, free of charge, to any person obtaining a copy of this software
+and associated documentation files (the "Software"), to deal in the Software without
+restriction, including without limitation the rights to use, copy, modify, merge, publish,
+distribute, sublicense, and/or sell copies of the Software, and to permit persons to whom the
+Software is furnished to do so, subject to the following conditions:
+The above copyright notice and this permission notice shall be included in all copies or
+substantial portions of the Software.
+THE SOFTWARE IS PROVIDED "AS IS", WITHOUT WARRANTY OF ANY KIND, EXPRESS OR IMPLIED, INCLUDING
+BUT NOT LIMITED TO THE WARRANTIES OF MERCHANTABILITY, FITNESS FOR A PARTICULAR PURPOSE AND
+NONINFRINGEMENT. IN NO EVENT SHALL THE AUTHORS OR COPYRIGHT HOLDERS BE LIABLE FOR ANY CLAIM,
+DAMAGES OR OTHER LIABILITY, WHETHER IN AN ACTION OF CONTRACT, TORT OR OTHERWISE, ARISING FROM,
+OUT OF OR IN CONNECTION WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE SOFTWARE.)";
+
+std::string ReportPageHtml(const PageParts& p) {
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>"
+    << Escape(p.title) << " — tangle report</title>\n<style>" << kStyle << "</style>\n</head>\n"
+    << "<body data-stride=\"every " << p.stride << (p.stride == 1 ? "st" : "th")
+    << " measured point\">\n<header><h1>" << Escape(p.title) << "</h1>\n";
+  if (!p.subtitle.empty()) h << "<p class=\"sub\">" << Escape(p.subtitle) << "</p>\n";
+  h << p.summary_html << "</header>\n<div class=\"grid\">\n<section class=\"view-panel\">\n"
+    << "<div class=\"bar\"><b>colour</b>"
+       "<label><input type=\"radio\" name=\"colour\" value=\"truth\" checked> true tube</label>"
+       "<label><input type=\"radio\" name=\"colour\" value=\"perceived\"> perceived tube</label>"
+       "<label><input type=\"radio\" name=\"colour\" value=\"status\"> status</label>"
+       "<span class=\"legend\"><span class=\"st-correct\">■ correct</span><span class=\"st-partial\">■ "
+       "partial</span><span class=\"st-incorrect\">■ incorrect</span><span class=\"st-not_visible\">■ "
+       "not visible</span></span></div>\n"
+    << "<div class=\"bar\"><b>show</b>"
+       "<label><input type=\"checkbox\" id=\"show-points\" checked> points</label>"
+       "<label><input type=\"checkbox\" id=\"show-cylinders\" checked> perceived cylinders</label>"
+       "<label><input type=\"checkbox\" id=\"show-centrelines\" checked> true centrelines</label>"
+       "<label><input type=\"checkbox\" id=\"show-bin\" checked> bin</label>"
+       "<button id=\"view-oblique\">oblique view</button><button id=\"view-sensor\">sensor view</button>"
+       "</div>\n<div id=\"view\"></div>\n<p id=\"view-status\">loading the 3-D view…</p>\n</section>\n"
+    << "<section class=\"tables\">\n<h2>True tubes <small>(click a row to highlight it)</small></h2>\n"
+    << p.truth_table_html << "<h2>Perceived tubes</h2>\n" << p.perceived_table_html << "</section>\n</div>\n"
+    << "<section><h2>2-D overlays</h2><div class=\"overlays\">\n"
+    << "<figure><img alt=\"labels\" src=\"" << p.labels_png_uri << "\"><figcaption>True tubes: each "
+       "measured pixel in its tube's colour (as in the table), the bin grey; file "
+    << Escape(p.labels_png_name) << ".</figcaption></figure>\n"
+    << "<figure><img alt=\"perceived tubes on the depth image\" src=\"" << p.overlay_png_uri
+    << "\"><figcaption>Perceived tubes on the depth image (near is bright): their points tinted "
+       "with the perceived tube's colour, cylinder axes as lines; file "
+    << Escape(p.overlay_png_name) << ".</figcaption></figure>\n</div></section>\n"
+    << "<footer>Made by tangle report. " << Escape(kThreeJsLicence) << "</footer>\n"
+    << "<script type=\"application/json\" id=\"tangle-data\">" << p.data_json << "</script>\n"
+    << "<!--\n" << kThreeJsLicence << "\n-->\n<script>" << p.three_js << "\n</script>\n<script>"
+    << p.orbit_js << "\n</script>\n<script>" << kScript << "</script>\n</body></html>\n";
+  return h.str();
+}
+
+std::string IndexPageHtml(const std::string& title, const std::string& body_html) {
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" << Escape(title)
+    << "</title>\n<style>" << kStyle << "</style>\n</head>\n<body>\n<header><h1>" << Escape(title)
+    << "</h1></header>\n<section>\n" << body_html << "</section>\n</body></html>\n";
+  return h.str();
+}
+
+}  // namespace tangle::cli
