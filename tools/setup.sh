@@ -24,7 +24,7 @@ packages=(
   build-essential cmake pkg-config
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
-  gnuplot-nox
+  gnuplot-nox libjs-three chromium
 )
 missing=()
 for p in "${packages[@]}"; do
