@@ -12,6 +12,7 @@
 
 #include "cli_util.h"
 #include "commands.h"
+#include "report.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/params.h"
 #include "tangle/perception/pipeline.h"
@@ -212,6 +213,76 @@ void RunLeaoBench(const BenchOptions& o) {
   std::printf("%s\nwrote %s/bench_leao.md and bench_leao.csv\n", md.str().c_str(), o.out.c_str());
 }
 
+// Reports of the scenes with the lowest micro-recall, for the index page: perceived again
+// (the pipelines are deterministic), written to OUT/reports/, linked from OUT/index.html.
+constexpr int kWorstReports = 3;
+
+void WriteWorstReports(const Pipeline& pipeline, const std::string& name,
+                       const std::vector<BenchScene>& scenes,
+                       const std::vector<SceneMetrics>& metrics, const BenchOptions& o,
+                       std::vector<IndexLink>* links) {
+  std::vector<double> recall;
+  for (const SceneMetrics& m : metrics) recall.push_back(m.micro_recall);
+  for (int i : WorstScenes(recall, kWorstReports)) {
+    const BenchScene& s = scenes[i];
+    const PerceptionResult result = pipeline.Run(s.cloud);
+    const SceneMetrics m = Evaluate(s.truth, s.cloud, result);
+    const std::string seed = std::to_string(s.seed);
+    const std::string href = "reports/" + name + "_" + m.scene_name + "_" + seed + ".html";
+    ReportOptions ro;
+    ro.title = m.scene_name + " seed " + seed + ", pipeline " + name;
+    ro.subtitle = "from tangle bench; the scene again: tangle run " + m.scene_name + " --seed " +
+                  seed + (o.sensor.empty() ? "" : " --sensor " + o.sensor) + " --pipeline " + name;
+    try {
+      std::filesystem::create_directories(std::filesystem::path(o.out) / "reports");
+      WriteReport(std::filesystem::path(o.out) / href, s.truth, s.cloud, result, m, ro);
+    } catch (const InputError& e) {  // three.js missing: the tables are still complete
+      std::fprintf(stderr, "bench: no scene reports: %s\n", e.what());
+      return;
+    }
+    char note[160];
+    std::snprintf(note, sizeof note, "micro-recall %.3f, %d of %d visible tubes correct, %d partial",
+                  m.micro_recall, m.correct_count, m.visible_tube_count, m.partial_count);
+    links->push_back({href, name + ": " + m.scene_name + " seed " + seed, note});
+  }
+}
+
+// OUT/bench.png (tools/plot_bench.sh, gnuplot) and OUT/index.html with the tables, the plot
+// and the worst scenes' reports.
+void WriteBenchIndex(const BenchOptions& o, const std::vector<std::string>& names,
+                     std::size_t scene_count, const std::string& markdown,
+                     const std::vector<IndexLink>& worst) {
+  namespace fs = std::filesystem;
+  std::string pipelines;
+  for (const auto& n : names) pipelines += (pipelines.empty() ? "" : ", ") + n;
+  char scenes_text[256];
+  std::snprintf(scenes_text, sizeof scenes_text,
+                "%zu scenes (%s_N, N = %d-%d, %d per count, base seed %llu), pipelines %s, "
+                "sensor %s, %d timed runs per scene",
+                scene_count, o.family.c_str(), o.min_tubes, o.max_tubes, o.scenes,
+                static_cast<unsigned long long>(o.seed), pipelines.c_str(),
+                o.sensor.empty() ? "from the specs" : o.sensor.c_str(), o.repeats);
+  const std::string caption = std::string(scenes_text) + "; " + MachineAndDate();
+  WriteFileAtomic(fs::path(o.out) / "paper_reference.csv", AggregateToCsv(PaperTableRows()));
+  const char* env = std::getenv("TANGLE_PLOT_BENCH_SCRIPT");
+  const fs::path script = env && *env ? fs::path(env) : fs::path(TANGLE_SOURCE_DIR) / "tools" / "plot_bench.sh";
+  std::string csvs;
+  for (const auto& n : names) csvs += " '" + (fs::path(o.out) / ("bench_" + n + ".csv")).string() + "'";
+  std::string quoted_caption = caption;
+  quoted_caption.erase(std::remove(quoted_caption.begin(), quoted_caption.end(), '\''), quoted_caption.end());
+  const std::string cmd = "sh '" + script.string() + "' '" + o.out + "' '" + quoted_caption + "'" + csvs;
+  if (std::system(cmd.c_str()) != 0) {
+    std::fprintf(stderr, "bench: no plot: %s failed (is gnuplot installed?)\n", script.string().c_str());
+  }
+  IndexPage page;
+  page.title = "tangle bench";
+  page.caption = caption;
+  page.markdown = markdown;
+  page.plots = {"bench.png"};
+  page.worst = worst;
+  WriteIndexHtml(fs::path(o.out) / "index.html", page);
+}
+
 void RunBench(const BenchOptions& o) {
   if (!o.leao.empty()) {
     if (o.repeats < 1) throw InputError("--repeats: expected >= 1, got " + std::to_string(o.repeats));
@@ -258,6 +329,7 @@ void RunBench(const BenchOptions& o) {
         "i7-8750H). Scene generation took "
      << gen_s << " s.\n";
   std::vector<std::vector<TubeCountRow>> all_rows;
+  std::vector<IndexLink> worst;
   for (std::size_t p = 0; p < pipelines.size(); ++p) {
     std::vector<SceneMetrics> metrics;
     metrics.reserve(scenes.size());
@@ -275,6 +347,7 @@ void RunBench(const BenchOptions& o) {
                     AggregateToCsv(rows));
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
                     SceneRowsToCsv(scenes, metrics));
+    WriteWorstReports(*pipelines[p], names[p], scenes, metrics, o, &worst);
   }
   if (pipelines.size() > 1) {
     md << "\n## Time ratio (median total time, " << names[0] << " / other)\n\n| tubes |";
@@ -294,7 +367,9 @@ void RunBench(const BenchOptions& o) {
   }
   const std::string text = md.str();
   WriteFileAtomic(std::filesystem::path(o.out) / "bench.md", text);
+  WriteBenchIndex(o, names, scenes.size(), text, worst);
   std::printf("%s\nwrote %s/bench.md, bench_<pipeline>.csv and bench_<pipeline>_scenes.csv\n", text.c_str(), o.out.c_str());
+  std::printf("index: %s/index.html\n", o.out.c_str());
 }
 
 }  // namespace

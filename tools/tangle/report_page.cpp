@@ -164,7 +164,7 @@ constexpr const char* kScript = R"js(
     var camera = new THREE.PerspectiveCamera(40, view.clientWidth / view.clientHeight, 0.01, 50);
     camera.up.set(0, 0, 1);
     var target = new THREE.Vector3(0, 0, 0.3 * H);
-    var reach = 1.75 * Math.max(b.length, b.width);
+    var reach = 1.6 * Math.max(b.length, b.width);
     function obliqueView() {
       camera.position.set(target.x + 0.25 * reach, target.y - 0.6 * reach, target.z + 0.8 * reach);
       controls.target.copy(target);

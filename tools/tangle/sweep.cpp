@@ -16,6 +16,7 @@
 
 #include "cli_util.h"
 #include "dataset.h"
+#include "report.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/scenes/error.h"
@@ -93,6 +94,63 @@ Stat Stats(const std::vector<double>& xs) {
 fs::path PlotScript() {
   if (const char* env = std::getenv("TANGLE_PLOT_SCRIPT")) return env;
   return fs::path(TANGLE_SOURCE_DIR) / "tools" / "plot_sweep.sh";
+}
+
+// Reports of the scenes with the lowest micro-recall, regenerated from their point's spec and
+// seed (generation and perception are deterministic), and DIR/index.html with the summary
+// table, the plot and links to them. Returns a line for the summary, or why there is none.
+constexpr int kWorstReports = 3;
+
+std::string WriteSweepIndex(const SweepSpec& sweep, const SweepOptions& opt,
+                            const std::vector<SceneSpec>& point_specs, const fs::path& spec_dir,
+                            const std::vector<Job>& jobs, const std::vector<Row>& rows,
+                            const Pipeline& pipeline, const std::string& table) {
+  std::vector<double> recall;
+  for (const Row& r : rows) recall.push_back(r.status == "ok" ? r.micro_recall : NAN);
+  std::vector<IndexLink> links;
+  std::string note;
+  for (int k : WorstScenes(recall, kWorstReports)) {
+    if (rows[k].status != "ok") continue;
+    const Job& job = jobs[k];
+    SceneSpec spec = point_specs[job.point];
+    spec.seed = rows[k].seed;
+    std::string where;
+    for (std::size_t i = 0; i < job.values.size(); ++i) {
+      where += (i ? ", " : "") + sweep.parameters[i].name + " = " + Num(job.values[i]);
+    }
+    GeneratedScene scene = GenerateScene(spec, spec_dir);
+    const Cloud cloud = CloudFromCapture(scene.capture);
+    const PerceptionResult result = pipeline.Run(cloud);
+    const SceneMetrics m = Evaluate(scene.truth, cloud, result);
+    char name[64];
+    std::snprintf(name, sizeof name, "reports/point_%03d_scene_%d.html", job.point, job.scene);
+    ReportOptions ro;
+    ro.title = "sweep " + sweep.name + ": " + where + ", scene " + std::to_string(job.scene);
+    ro.subtitle = spec.name + " seed " + std::to_string(spec.seed) + ", pipeline " + pipeline.Name();
+    try {
+      fs::create_directories(opt.out / "reports");
+      WriteReport(opt.out / name, scene.truth, cloud, result, m, ro);
+    } catch (const InputError& e) {  // three.js missing: the CSV and plots are complete
+      note = std::string("no scene reports: ") + e.what();
+      break;
+    }
+    char text[160];
+    std::snprintf(text, sizeof text, "micro-recall %.3f, %d of %d visible tubes correct",
+                  m.micro_recall, m.correct_count, m.visible_tube_count);
+    links.push_back({name, where + ", scene " + std::to_string(job.scene), text});
+  }
+  std::string params;
+  for (const auto& p : sweep.parameters) params += (params.empty() ? "" : " and ") + p.name;
+  IndexPage page;
+  page.title = "tangle sweep " + sweep.name;
+  page.caption = "spec " + sweep.spec + ", " + std::to_string(sweep.scenes_per_point) +
+                 " scenes per point, swept " + params + ", pipeline " + pipeline.Name() + "; " +
+                 MachineAndDate();
+  page.preformatted = table;
+  page.plots = {"sweep.png"};
+  page.worst = links;
+  WriteIndexHtml(opt.out / "index.html", page);
+  return note.empty() ? "index: " + (opt.out / "index.html").string() : note;
 }
 
 }  // namespace
@@ -523,6 +581,11 @@ SweepSummary RunSweep(const SweepSpec& sweep, const SweepOptions& opt) {
                                        (opt.out / "sweep.svg").string()
                                  : "no plot: " + script.string() + " failed (is gnuplot installed?)";
     }
+  }
+  if (opt.plot) {
+    const std::string index =
+        WriteSweepIndex(sweep, opt, point_specs, spec_dir, jobs, rows, *pipeline, summary.table);
+    summary.plot_message += (summary.plot_message.empty() ? "" : "; ") + index;
   }
   summary.wall_s = SecondsSince(t0);
   return summary;

@@ -70,7 +70,9 @@ void ApplySweepParameter(const std::string& name, double value, SceneSpec* spec,
 struct SweepOptions {
   std::filesystem::path out;
   int threads = 0;      ///< scenes in parallel; 0 = all cores
-  bool plot = true;     ///< run tools/plot_sweep.sh afterwards
+  /// run tools/plot_sweep.sh afterwards, and write DIR/index.html with the reports of the
+  /// scenes of lowest micro-recall in DIR/reports/
+  bool plot = true;
   bool quiet = false;
 };
 
