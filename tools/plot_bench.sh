@@ -52,16 +52,14 @@ tmp="$dir/.bench.png.tmp.$$"
   echo "set datafile separator ','"
   echo "set termoption noenhanced"
   echo "set grid"
-  echo "set key top left font ',9'"
+  echo "set key below font ',9'"
   echo "set xlabel 'tubes in the bin'"
   echo "set xtics 1"
   echo "set xrange [$xmin - 0.5:$xmax + 0.5]"
   printf '%s\n' "set multiplot layout 1,3 title \"tangle bench: $caption\" font ',10'"
   panel 7 "correct tubes per scene" "[0:*]" 1 1
-  echo "set key bottom left font ',9'"
   panel 10 "micro-recall" "[0:1.05]" 0 0
   echo "set logscale y"
-  echo "set key top left font ',9'"
   panel 19 "total time per scene [s]" "[*:*]" 1 0
   echo "unset multiplot"
 } | gnuplot

@@ -102,7 +102,7 @@ plot() {  # $1 terminal, $2 output file (written to a temporary name, then renam
     echo "set terminal $1"
     echo "set output '$tmp'"
     echo "set datafile separator ','"
-    echo "set key bottom left font ',9'"
+    echo "set key below font ',9'"
     echo "set grid"
     echo "set termoption noenhanced"
     echo "set xrange $xrange"
@@ -112,7 +112,6 @@ plot() {  # $1 terminal, $2 output file (written to a temporary name, then renam
     printf '%s\n' "set multiplot layout 1,3 title \"$caption\" font ',10'"
     panel "$mr" "micro-recall" "[0:1.05]"
     panel "$cf" "correct fraction" "[0:1.05]"
-    echo "set key top left font ',9'"
     panel "$ae" "mean axis error [mm]" "[0:*]"
     echo "unset multiplot"
   } | gnuplot

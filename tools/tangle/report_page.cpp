@@ -86,6 +86,7 @@ constexpr const char* kScript = R"js(
     var label = new Uint16Array(decode(D.points.label));
     var perc = new Uint16Array(decode(D.points.perceived));
     if (q.length !== 3 * n || label.length !== n || perc.length !== n) throw new Error('point data truncated');
+    var tDecoded = performance.now();
     var pos = new Float32Array(3 * n);
     var o = D.points.origin, st = D.points.step;
     for (var i = 0; i < n; ++i) {
@@ -256,11 +257,14 @@ constexpr const char* kScript = R"js(
     });
 
     updateColours();
+    var tBuilt = performance.now();
     render();
+    renderer.getContext().finish();
     if (failed) return;
     var ms = performance.now();
-    console.log('tangle-report: page and three.js parsed at ' + tStart.toFixed(0) + ' ms, first frame ' +
-        (ms - tStart).toFixed(0) + ' ms later');
+    console.log('tangle-report: page and three.js parsed at ' + tStart.toFixed(0) + ' ms, data decoded in ' +
+        (tDecoded - tStart).toFixed(0) + ' ms, scene built in ' + (tBuilt - tDecoded).toFixed(0) +
+        ' ms, first frame drawn in ' + (ms - tBuilt).toFixed(0) + ' ms');
     statusEl.textContent = n + ' points shown (' + document.body.getAttribute('data-stride') +
         '), ' + D.perceived.length + ' perceived tubes; drag to orbit, wheel to zoom, right-drag to pan; ' +
         'first frame ' + ms.toFixed(0) + ' ms after opening.';
@@ -315,6 +319,11 @@ std::string ReportPageHtml(const PageParts& p) {
        "</div>\n<div id=\"view\"></div>\n<p id=\"view-status\">loading the 3-D view…</p>\n</section>\n"
     << "<section class=\"tables\">\n<h2>True tubes <small>(click a row to highlight it)</small></h2>\n"
     << p.truth_table_html << "<h2>Perceived tubes</h2>\n" << p.perceived_table_html << "</section>\n</div>\n"
+    << "<script type=\"application/json\" id=\"tangle-data\">" << p.data_json << "</script>\n"
+    << "<!--\n" << kThreeJsLicence << "\n-->\n<script>" << p.three_js << "\n</script>\n<script>"
+    << p.orbit_js << "\n</script>\n<script>" << kScript << "</script>\n"
+    // After the scripts: the parser reaches the 1.3 MB of embedded PNGs only after the first
+    // frame is drawn (they are laid out below the view anyway).
     << "<section><h2>2-D overlays</h2><div class=\"overlays\">\n"
     << "<figure><img alt=\"labels\" src=\"" << p.labels_png_uri << "\"><figcaption>True tubes: each "
        "measured pixel in its tube's colour (as in the table), the bin grey; file "
@@ -324,9 +333,7 @@ std::string ReportPageHtml(const PageParts& p) {
        "with the perceived tube's colour, cylinder axes as lines; file "
     << Escape(p.overlay_png_name) << ".</figcaption></figure>\n</div></section>\n"
     << "<footer>Made by tangle report. " << Escape(kThreeJsLicence) << "</footer>\n"
-    << "<script type=\"application/json\" id=\"tangle-data\">" << p.data_json << "</script>\n"
-    << "<!--\n" << kThreeJsLicence << "\n-->\n<script>" << p.three_js << "\n</script>\n<script>"
-    << p.orbit_js << "\n</script>\n<script>" << kScript << "</script>\n</body></html>\n";
+    << "</body></html>\n";
   return h.str();
 }
 
