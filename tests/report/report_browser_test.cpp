@@ -27,13 +27,13 @@ using ::testing::Not;
 constexpr std::uintmax_t kMaxReportBytes = 15'000'000;
 /// The view's background is one colour (#1e2228), so a canvas where nothing was drawn has a
 /// luminance variance of 0 and no pixel off the background. A pile of 10 tubes seen from the
-/// oblique start view covers about a quarter of the canvas with points of many colours
-/// (measured: variance ~ 1600 grey levels², 26 % of the pixels off the background; docs/report.md);
-/// the floors below are far under that and far above a blank or single-colour canvas.
-constexpr double kMinCanvasVariance = 100.0;   ///< [grey level²]
-constexpr double kMinDrawnFraction = 0.05;     ///< of the canvas pixels
-/// A pixel is drawn when a channel differs from the background by more than this (a grey
-/// level, above JPEG-free PNG noise, which is 0, and antialiasing edges alone are few).
+/// oblique start view covers a third of the canvas with points of many colours (measured:
+/// variance ~ 2500 grey levels², 34 % of the pixels off the background; docs/report.md); the
+/// floors below are far under that and far above a blank or single-colour canvas.
+constexpr double kMinCanvasVariance = 100.0;  ///< [grey level²]
+constexpr double kMinDrawnFraction = 0.05;    ///< of the canvas pixels
+/// [grey levels] a pixel is drawn when a channel differs from the background by more than
+/// this: the screenshot is a lossless PNG, so the background itself differs by 0.
 constexpr int kBackgroundTolerance = 12;
 
 std::string FindChromium() {
@@ -99,8 +99,10 @@ TEST_F(ReportTest, RunWritesAReportThatChromiumRenders) {
   EXPECT_TRUE(test::Slurp(dir_ / "a" / "report.html") == test::Slurp(dir_ / "b" / "report.html"))
       << "two reports of the same scene differ";
   // The cloud read back from cloud.pcd gives the overlay the run drew from memory.
-  EXPECT_TRUE(test::Slurp(dir_ / "a" / "report_overlay.png") == test::Slurp(scene / "report_overlay.png"));
-  EXPECT_TRUE(test::Slurp(dir_ / "a" / "report_labels.png") == test::Slurp(scene / "report_labels.png"));
+  EXPECT_TRUE(test::Slurp(dir_ / "a" / "report_overlay.png") ==
+              test::Slurp(scene / "report_overlay.png"));
+  EXPECT_TRUE(test::Slurp(dir_ / "a" / "report_labels.png") ==
+              test::Slurp(scene / "report_labels.png"));
 
   const std::string chromium = FindChromium();
   if (chromium.empty()) {
@@ -113,24 +115,28 @@ TEST_F(ReportTest, RunWritesAReportThatChromiumRenders) {
       chromium +
       " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
       " --disable-background-networking --disable-component-update --disable-sync"
-      " --enable-unsafe-swiftshader --user-data-dir='" + (dir_ / "profile").string() +
+      " --enable-unsafe-swiftshader --user-data-dir='" +
+      (dir_ / "profile").string() +
       "' --enable-logging=stderr --v=0 --window-size=1400,1000 --screenshot='" + shot.string() +
       "' 'file://" + html.string() + "' > /dev/null 2> '" + log.string() + "'";
   const auto t0 = std::chrono::steady_clock::now();
   const int status = std::system(cmd.c_str());
-  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string console = test::Slurp(log);
   ASSERT_EQ(status, 0) << console;
   EXPECT_THAT(console, Not(HasSubstr("tangle-report: error"))) << console;
   EXPECT_THAT(console, Not(HasSubstr("Uncaught"))) << console;
   std::smatch m;
-  ASSERT_TRUE(std::regex_search(console, m, std::regex(R"(tangle-report: rendered (\d+) points in (\d+) ms)")))
+  ASSERT_TRUE(std::regex_search(console, m,
+                                std::regex(R"(tangle-report: rendered (\d+) points in (\d+) ms)")))
       << console;
   std::cout << "chromium: first frame " << m[2] << " ms after navigation, " << m[1]
             << " points; chromium process " << wall_s << " s\n";
   EXPECT_GT(std::stoi(m[1].str()), 100000);
   std::smatch c;
-  ASSERT_TRUE(std::regex_search(console, c, std::regex(R"(tangle-report: canvas (\d+) (\d+) (\d+) (\d+))")))
+  ASSERT_TRUE(
+      std::regex_search(console, c, std::regex(R"(tangle-report: canvas (\d+) (\d+) (\d+) (\d+))")))
       << console;
   const int cx = std::stoi(c[1]), cy = std::stoi(c[2]), cw = std::stoi(c[3]), ch = std::stoi(c[4]);
 
@@ -164,8 +170,10 @@ TEST_F(ReportTest, RunWritesAReportThatChromiumRenders) {
 
 TEST_F(ReportTest, BenchWritesAnIndexLinkingTheWorstScenesReports) {
   const fs::path out = dir_ / "bench";
-  const auto r = Run("bench --pipelines organized --scenes 1 --min-tubes 1 --max-tubes 2 "
-                     "--repeats 1 -o " + out.string());
+  const auto r =
+      Run("bench --pipelines organized --scenes 1 --min-tubes 1 --max-tubes 2 "
+          "--repeats 1 -o " +
+          out.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("index: " + out.string() + "/index.html"));
   const std::string index = test::Slurp(out / "index.html");

@@ -29,14 +29,16 @@ void AddReportCommand(CLI::App& app) {
     if (opt->max_points < 1) {
       throw InputError("--max-points: expected >= 1, got " + std::to_string(opt->max_points));
     }
-    const std::filesystem::path out =
-        opt->out.empty() ? std::filesystem::path(opt->scene_dir) / "report.html" : std::filesystem::path(opt->out);
+    const std::filesystem::path out = opt->out.empty()
+                                          ? std::filesystem::path(opt->scene_dir) / "report.html"
+                                          : std::filesystem::path(opt->out);
     ReportOptions o;
     o.max_points = opt->max_points;
     const ReportFiles f = WriteSceneFolderReport(opt->scene_dir, opt->tubes, out, o);
     std::printf("report: %s (%.1f MB, %d points in the 3-D view), overlays %s and %s\n",
                 f.html.string().c_str(), f.html_bytes / 1e6, f.shown_points,
-                f.labels_png.filename().string().c_str(), f.overlay_png.filename().string().c_str());
+                f.labels_png.filename().string().c_str(),
+                f.overlay_png.filename().string().c_str());
   });
 }
 

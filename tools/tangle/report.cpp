@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -33,12 +34,30 @@ Rgb PaletteColour(int i) {
   const double c = v * s, x = c * (1 - std::fabs(std::fmod(h, 2.0) - 1)), m = v - c;
   double r = 0, g = 0, b = 0;
   switch (static_cast<int>(h) % 6) {
-    case 0: r = c; g = x; break;
-    case 1: r = x; g = c; break;
-    case 2: g = c; b = x; break;
-    case 3: g = x; b = c; break;
-    case 4: r = x; b = c; break;
-    default: r = c; b = x; break;
+    case 0:
+      r = c;
+      g = x;
+      break;
+    case 1:
+      r = x;
+      g = c;
+      break;
+    case 2:
+      g = c;
+      b = x;
+      break;
+    case 3:
+      g = x;
+      b = c;
+      break;
+    case 4:
+      r = x;
+      b = c;
+      break;
+    default:
+      r = c;
+      b = x;
+      break;
   }
   auto byte = [m](double u) { return static_cast<std::uint8_t>(std::lround(255.0 * (u + m))); };
   return {byte(r), byte(g), byte(b)};
@@ -47,7 +66,8 @@ Rgb PaletteColour(int i) {
 // A perceived tube takes the colour of the true tube it is matched to (point matching), so a
 // correct scene looks the same in both colourings and a split or a merge shows as a colour
 // change; unmatched perceived tubes get colours after the true tubes'.
-std::vector<Rgb> PerceivedColours(const SceneMetrics& m, const GroundTruth& truth, std::size_t count) {
+std::vector<Rgb> PerceivedColours(const SceneMetrics& m, const GroundTruth& truth,
+                                  std::size_t count) {
   std::vector<Rgb> out(count);
   for (std::size_t j = 0; j < count; ++j) {
     const int k = j < m.perceived.size() ? m.perceived[j].matched_tube : -1;
@@ -94,7 +114,8 @@ std::string LittleEndianBytes(const std::vector<T>& values) {
   std::string out(values.size() * sizeof(T), '\0');
   for (std::size_t i = 0; i < values.size(); ++i) {
     for (std::size_t b = 0; b < sizeof(T); ++b) {
-      out[i * sizeof(T) + b] = static_cast<char>((static_cast<std::uint64_t>(values[i]) >> (8 * b)) & 0xff);
+      out[i * sizeof(T) + b] =
+          static_cast<char>((static_cast<std::uint64_t>(values[i]) >> (8 * b)) & 0xff);
     }
   }
   return out;
@@ -104,11 +125,20 @@ std::string Escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -143,7 +173,8 @@ std::vector<int> PerceivedOwner(const Cloud& cloud, const PerceptionResult& resu
   std::vector<int> owner(cloud.size(), -1);
   for (std::size_t t = 0; t < result.tubes.size(); ++t) {
     for (int i : result.tubes[t].point_indices) {
-      if (i >= 0 && static_cast<std::size_t>(i) < owner.size() && owner[i] < 0) owner[i] = static_cast<int>(t);
+      if (i >= 0 && static_cast<std::size_t>(i) < owner.size() && owner[i] < 0)
+        owner[i] = static_cast<int>(t);
     }
   }
   struct Cyl {
@@ -213,7 +244,9 @@ std::vector<std::uint8_t> LabelsImage(const Cloud& cloud) {
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (!cloud.points[i].allFinite()) continue;
     const int label = cloud.labels[i];
-    const Rgb c = label >= 2 ? PaletteColour(label - 2) : label == 1 ? kBinColour : kUnlabelledColour;
+    const Rgb c = label >= 2   ? PaletteColour(label - 2)
+                  : label == 1 ? kBinColour
+                               : kUnlabelledColour;
     rgb[3 * i] = c.r;
     rgb[3 * i + 1] = c.g;
     rgb[3 * i + 2] = c.b;
@@ -268,7 +301,8 @@ std::vector<std::uint8_t> OverlayImage(const Cloud& cloud, const PerceptionResul
 std::string ReadThreeFile(const fs::path& path) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) {
-    throw InputError(path.string() + ": three.js file not found (install the Debian package "
+    throw InputError(path.string() +
+                     ": three.js file not found (install the Debian package "
                      "libjs-three, or set TANGLE_THREE_DIR to a folder with three.min.js and "
                      "examples/js/controls/OrbitControls.js)");
   }
@@ -296,12 +330,13 @@ std::string TubeTableHtml(const SceneMetrics& m, const GroundTruth& truth) {
     std::string perceived;
     for (int j : unique) perceived += (perceived.empty() ? "" : " ") + std::to_string(j);
     const int id = k < truth.tubes.size() ? truth.tubes[k].id : t.id;
-    h << "<tr data-tube=\"" << k << "\"><td><span class=\"swatch\" style=\"background:"
-      << Hex(PaletteColour(id)) << "\"></span>" << id << "</td><td class=\"st-" << StatusName(t)
-      << "\">" << StatusName(t) << "</td><td>" << ToString(t.reason) << "</td><td>"
-      << Fmt("%.0f %%", 100.0 * t.coverage) << "</td><td>" << Fmt("%.1f", 100.0 * t.visible_length_m)
-      << "</td><td>" << t.labelled_points << "</td><td>" << (perceived.empty() ? "–" : perceived)
-      << "</td><td>" << Fmt("%.2f", 1000.0 * t.axis_error_mean_m) << "</td></tr>\n";
+    h << "<tr data-tube=\"" << k
+      << "\"><td><span class=\"swatch\" style=\"background:" << Hex(PaletteColour(id))
+      << "\"></span>" << id << "</td><td class=\"st-" << StatusName(t) << "\">" << StatusName(t)
+      << "</td><td>" << ToString(t.reason) << "</td><td>" << Fmt("%.0f %%", 100.0 * t.coverage)
+      << "</td><td>" << Fmt("%.1f", 100.0 * t.visible_length_m) << "</td><td>" << t.labelled_points
+      << "</td><td>" << (perceived.empty() ? "–" : perceived) << "</td><td>"
+      << Fmt("%.2f", 1000.0 * t.axis_error_mean_m) << "</td></tr>\n";
   }
   h << "</tbody></table>\n";
   return h.str();
@@ -314,16 +349,19 @@ std::string PerceivedTableHtml(const SceneMetrics& m, const GroundTruth& truth,
        "<th>cylinders</th><th>length [cm]</th><th>points</th><th title=\"all its cylinders lie "
        "on one true tube\">pure, on tube</th><th>matched tube (points)</th></tr></thead><tbody>\n";
   auto true_id = [&](int k) {
-    return k >= 0 && static_cast<std::size_t>(k) < truth.tubes.size() ? std::to_string(truth.tubes[k].id)
-                                                                     : std::string("–");
+    return k >= 0 && static_cast<std::size_t>(k) < truth.tubes.size()
+               ? std::to_string(truth.tubes[k].id)
+               : std::string("–");
   };
   for (const PerceivedTubeMetrics& p : m.perceived) {
     h << "<tr data-perceived=\"" << p.index << "\"><td><span class=\"swatch\" style=\"background:"
-      << Hex(p.index >= 0 && static_cast<std::size_t>(p.index) < colours.size() ? colours[p.index] : Rgb{})
-      << "\"></span>" << p.index << "</td><td>" << p.cylinder_count
-      << "</td><td>" << Fmt("%.1f", 100.0 * p.length_m) << "</td><td>" << p.point_count
-      << "</td><td>" << (p.pure ? "yes, " + true_id(p.tube_id) : std::string("no")) << "</td><td>"
-      << true_id(p.matched_tube) << (p.matched_tube >= 0 ? " (" + std::to_string(p.shared_points) + ")" : "")
+      << Hex(p.index >= 0 && static_cast<std::size_t>(p.index) < colours.size() ? colours[p.index]
+                                                                                : Rgb{})
+      << "\"></span>" << p.index << "</td><td>" << p.cylinder_count << "</td><td>"
+      << Fmt("%.1f", 100.0 * p.length_m) << "</td><td>" << p.point_count << "</td><td>"
+      << (p.pure ? "yes, " + true_id(p.tube_id) : std::string("no")) << "</td><td>"
+      << true_id(p.matched_tube)
+      << (p.matched_tube >= 0 ? " (" + std::to_string(p.shared_points) + ")" : "")
       << "</td></tr>\n";
   }
   h << "</tbody></table>\n";
@@ -332,12 +370,14 @@ std::string PerceivedTableHtml(const SceneMetrics& m, const GroundTruth& truth,
 
 std::string SummaryHtml(const SceneMetrics& m) {
   std::ostringstream h;
-  h << "<p class=\"summary\"><b>" << m.true_tube_count << "</b> true tubes (" << m.visible_tube_count
-    << " visible), <b>" << m.perceived_tube_count << "</b> perceived: <span class=\"st-correct\">"
-    << m.correct_count << " correct</span>, <span class=\"st-partial\">" << m.partial_count
-    << " partial</span>, <span class=\"st-incorrect\">" << m.incorrect_count << " incorrect</span> (missed "
-    << m.missed_count << ", merged " << m.merged_count << ", insufficient " << m.insufficient_count
-    << "); micro-recall <b>" << Fmt("%.3f", m.micro_recall) << "</b>; mean axis error "
+  h << "<p class=\"summary\"><b>" << m.true_tube_count << "</b> true tubes ("
+    << m.visible_tube_count << " visible), <b>" << m.perceived_tube_count
+    << "</b> perceived: <span class=\"st-correct\">" << m.correct_count
+    << " correct</span>, <span class=\"st-partial\">" << m.partial_count
+    << " partial</span>, <span class=\"st-incorrect\">" << m.incorrect_count
+    << " incorrect</span> (missed " << m.missed_count << ", merged " << m.merged_count
+    << ", insufficient " << m.insufficient_count << "); micro-recall <b>"
+    << Fmt("%.3f", m.micro_recall) << "</b>; mean axis error "
     << Fmt("%.2f", 1000.0 * m.axis_error_mean_m) << " mm; segmentation error "
     << Fmt("%.2f", m.segmentation_error) << "; pipeline " << Escape(m.timing.pipeline) << " "
     << Fmt("%.3f", m.timing.total_s) << " s.</p>\n";
@@ -371,7 +411,8 @@ ReportFiles WriteReport(const fs::path& html_path, const GroundTruth& truth, con
   }
   const fs::path three = options.three_dir.empty() ? ThreeJsDir() : options.three_dir;
   const std::string three_js = ReadThreeFile(three / "three.min.js");
-  const std::string orbit_js = ReadThreeFile(three / "examples" / "js" / "controls" / "OrbitControls.js");
+  const std::string orbit_js =
+      ReadThreeFile(three / "examples" / "js" / "controls" / "OrbitControls.js");
 
   const std::vector<int> owner = PerceivedOwner(cloud, result, metrics.params.explained_band_m);
   const std::vector<Rgb> perceived_colours = PerceivedColours(metrics, truth, result.tubes.size());
@@ -381,7 +422,8 @@ ReportFiles WriteReport(const fs::path& html_path, const GroundTruth& truth, con
   // 16 bits per axis over their bounding box (< 0.02 mm steps for a 1 m box).
   std::size_t finite = 0;
   for (const Vec3f& p : cloud.points) finite += p.allFinite() ? 1 : 0;
-  const std::size_t stride = std::max<std::size_t>(1, (finite + options.max_points - 1) / options.max_points);
+  const std::size_t stride =
+      std::max<std::size_t>(1, (finite + options.max_points - 1) / options.max_points);
   std::vector<Vec3f> shown;
   std::vector<std::uint16_t> shown_label, shown_perceived;
   std::size_t rank = 0;
@@ -405,7 +447,8 @@ ReportFiles WriteReport(const fs::path& html_path, const GroundTruth& truth, con
   quantised.reserve(shown.size() * 3);
   for (const Vec3f& p : shown) {
     for (int a = 0; a < 3; ++a) {
-      quantised.push_back(static_cast<std::uint16_t>(std::clamp(std::lround((p[a] - lo[a]) / step[a]), 0L, 65535L)));
+      quantised.push_back(static_cast<std::uint16_t>(
+          std::clamp(std::lround((p[a] - lo[a]) / step[a]), 0L, 65535L)));
     }
   }
 
@@ -459,17 +502,20 @@ ReportFiles WriteReport(const fs::path& html_path, const GroundTruth& truth, con
   }
   data["perceived"] = perceived;
   const Bin& bin = truth.bin;
-  data["bin"] = {{"length", bin.length_m}, {"width", bin.width_m}, {"height", bin.height_m},
+  data["bin"] = {{"length", bin.length_m},
+                 {"width", bin.width_m},
+                 {"height", bin.height_m},
                  {"wall", bin.wall_thickness_m}};
-  data["colours"] = {{"bin", Hex(kBinColour)}, {"unlabelled", Hex(kUnlabelledColour)},
-                     {"none", "#5a5a5a"}, {"correct", "#2ca02c"}, {"partial", "#ff9f1c"},
-                     {"incorrect", "#d62728"}, {"not_visible", "#8c8c8c"}};
+  data["colours"] = {{"bin", Hex(kBinColour)},  {"unlabelled", Hex(kUnlabelledColour)},
+                     {"none", "#5a5a5a"},       {"correct", "#2ca02c"},
+                     {"partial", "#ff9f1c"},    {"incorrect", "#d62728"},
+                     {"not_visible", "#8c8c8c"}};
   const Vec3 camera = T_world_camera.translation();
   data["camera"] = {camera.x(), camera.y(), camera.z()};
 
   const std::string labels_png = EncodePngRgb8(cloud.width, cloud.height, LabelsImage(cloud));
-  const std::string overlay_png =
-      EncodePngRgb8(cloud.width, cloud.height, OverlayImage(cloud, result, owner, K, perceived_colours));
+  const std::string overlay_png = EncodePngRgb8(
+      cloud.width, cloud.height, OverlayImage(cloud, result, owner, K, perceived_colours));
 
   ReportFiles files;
   files.html = html_path;
@@ -507,8 +553,8 @@ ReportFiles WriteSceneFolderReport(const fs::path& scene_dir, const fs::path& tu
   const fs::path tubes = tubes_json.empty() ? scene_dir / "tubes.json" : tubes_json;
   const GroundTruth truth = ReadGroundTruth(scene_dir / "truth.json");
   std::error_code ec;
-  const fs::path cloud_path = fs::exists(scene_dir / "cloud.pcd", ec) ? scene_dir / "cloud.pcd"
-                                                                      : scene_dir / "cloud.ply";
+  const fs::path cloud_path =
+      fs::exists(scene_dir / "cloud.pcd", ec) ? scene_dir / "cloud.pcd" : scene_dir / "cloud.ply";
   if (!fs::exists(cloud_path, ec)) {
     throw InputError(scene_dir.string() + ": no cloud.pcd or cloud.ply in the scene folder");
   }

@@ -22,8 +22,8 @@
 namespace tangle::cli {
 
 struct ReportOptions {
-  std::string title;          ///< page heading; empty = the scene name
-  std::string subtitle;       ///< one line under it (pipeline, command), may be empty
+  std::string title;     ///< page heading; empty = the scene name
+  std::string subtitle;  ///< one line under it (pipeline, command), may be empty
   /// The 3-D view shows every n-th finite point, n the smallest stride giving at most this
   /// many: 300 k points keep the page under 15 MB and its first frame well under a second of
   /// software WebGL, while the 1.25 mm spacing of every 4th Zivid pixel still shows a tube.
@@ -37,7 +37,7 @@ struct ReportFiles {
   std::filesystem::path labels_png;   ///< <stem>_labels.png: true tubes by label colour
   std::filesystem::path overlay_png;  ///< <stem>_overlay.png: perceived tubes on the depth image
   std::size_t html_bytes = 0;
-  int shown_points = 0;               ///< points in the 3-D view
+  int shown_points = 0;  ///< points in the 3-D view
 };
 
 /// The three.js folder: the TANGLE_THREE_DIR environment variable, else Debian's

@@ -13,11 +13,20 @@ std::string Escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -307,25 +316,34 @@ std::string ReportPageHtml(const PageParts& p) {
        "<label><input type=\"radio\" name=\"colour\" value=\"truth\" checked> true tube</label>"
        "<label><input type=\"radio\" name=\"colour\" value=\"perceived\"> perceived tube</label>"
        "<label><input type=\"radio\" name=\"colour\" value=\"status\"> status</label>"
-       "<span class=\"legend\"><span class=\"st-correct\">■ correct</span><span class=\"st-partial\">■ "
-       "partial</span><span class=\"st-incorrect\">■ incorrect</span><span class=\"st-not_visible\">■ "
+       "<span class=\"legend\"><span class=\"st-correct\">■ correct</span><span "
+       "class=\"st-partial\">■ "
+       "partial</span><span class=\"st-incorrect\">■ incorrect</span><span "
+       "class=\"st-not_visible\">■ "
        "not visible</span></span></div>\n"
     << "<div class=\"bar\"><b>show</b>"
        "<label><input type=\"checkbox\" id=\"show-points\" checked> points</label>"
        "<label><input type=\"checkbox\" id=\"show-cylinders\" checked> perceived cylinders</label>"
        "<label><input type=\"checkbox\" id=\"show-centrelines\" checked> true centrelines</label>"
        "<label><input type=\"checkbox\" id=\"show-bin\" checked> bin</label>"
-       "<button id=\"view-oblique\">oblique view</button><button id=\"view-sensor\">sensor view</button>"
-       "</div>\n<div id=\"view\"></div>\n<p id=\"view-status\">loading the 3-D view…</p>\n</section>\n"
-    << "<section class=\"tables\">\n<h2>True tubes <small>(click a row to highlight it)</small></h2>\n"
-    << p.truth_table_html << "<h2>Perceived tubes</h2>\n" << p.perceived_table_html << "</section>\n</div>\n"
+       "<button id=\"view-oblique\">oblique view</button><button id=\"view-sensor\">sensor "
+       "view</button>"
+       "</div>\n<div id=\"view\"></div>\n<p id=\"view-status\">loading the 3-D "
+       "view…</p>\n</section>\n"
+    << "<section class=\"tables\">\n<h2>True tubes <small>(click a row to highlight "
+       "it)</small></h2>\n"
+    << p.truth_table_html << "<h2>Perceived tubes</h2>\n"
+    << p.perceived_table_html << "</section>\n</div>\n"
     << "<script type=\"application/json\" id=\"tangle-data\">" << p.data_json << "</script>\n"
-    << "<!--\n" << kThreeJsLicence << "\n-->\n<script>" << p.three_js << "\n</script>\n<script>"
-    << p.orbit_js << "\n</script>\n<script>" << kScript << "</script>\n"
+    << "<!--\n"
+    << kThreeJsLicence << "\n-->\n<script>" << p.three_js << "\n</script>\n<script>" << p.orbit_js
+    << "\n</script>\n<script>" << kScript
+    << "</script>\n"
     // After the scripts: the parser reaches the 1.3 MB of embedded PNGs only after the first
     // frame is drawn (they are laid out below the view anyway).
     << "<section><h2>2-D overlays</h2><div class=\"overlays\">\n"
-    << "<figure><img alt=\"labels\" src=\"" << p.labels_png_uri << "\"><figcaption>True tubes: each "
+    << "<figure><img alt=\"labels\" src=\"" << p.labels_png_uri
+    << "\"><figcaption>True tubes: each "
        "measured pixel in its tube's colour (as in the table), the bin grey; file "
     << Escape(p.labels_png_name) << ".</figcaption></figure>\n"
     << "<figure><img alt=\"perceived tubes on the depth image\" src=\"" << p.overlay_png_uri
@@ -341,7 +359,8 @@ std::string IndexPageHtml(const std::string& title, const std::string& body_html
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" << Escape(title)
     << "</title>\n<style>" << kStyle << "</style>\n</head>\n<body>\n<header><h1>" << Escape(title)
-    << "</h1></header>\n<section>\n" << body_html << "</section>\n</body></html>\n";
+    << "</h1></header>\n<section>\n"
+    << body_html << "</section>\n</body></html>\n";
   return h.str();
 }
 
