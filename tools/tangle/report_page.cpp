@@ -265,6 +265,10 @@ constexpr const char* kScript = R"js(
       });
     });
 
+    // report.html#tube=K (or #perceived=J) opens with that tube highlighted, as a click would.
+    var preset = /^#(tube|perceived)=(\d+)$/.exec(location.hash);
+    var presetRow = preset && document.querySelector('tr[data-' + preset[1] + '="' + preset[2] + '"]');
+    if (presetRow) presetRow.click();
     updateColours();
     var tBuilt = performance.now();
     render();
