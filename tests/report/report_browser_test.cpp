@@ -179,7 +179,7 @@ TEST_F(ReportTest, BenchWritesAnIndexLinkingTheWorstScenesReports) {
   const std::string index = test::Slurp(out / "index.html");
   ASSERT_FALSE(index.empty());
   // Both scenes are among the 3 worst of 2; each link names a report that exists.
-  const std::regex link(R"re(href="(reports/organized_paper_bin_\d+_\d+\.html)")re");
+  const std::regex link(R"re(href="(reports/organized_paper_bin_\d+_\d+\.html)(#tube=\d+)?")re");
   int links = 0;
   for (std::sregex_iterator it(index.begin(), index.end(), link), end; it != end; ++it) {
     EXPECT_TRUE(fs::exists(out / (*it)[1].str())) << (*it)[1].str();

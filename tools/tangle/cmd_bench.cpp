@@ -243,7 +243,7 @@ void WriteWorstReports(const Pipeline& pipeline, const std::string& name,
     char note[160];
     std::snprintf(note, sizeof note, "micro-recall %.3f, %d of %d visible tubes correct, %d partial",
                   m.micro_recall, m.correct_count, m.visible_tube_count, m.partial_count);
-    links->push_back({href, name + ": " + m.scene_name + " seed " + seed, note});
+    links->push_back({href + FirstFailureAnchor(m), name + ": " + m.scene_name + " seed " + seed, note});
   }
 }
 

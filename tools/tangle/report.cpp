@@ -569,6 +569,16 @@ ReportFiles WriteSceneFolderReport(const fs::path& scene_dir, const fs::path& tu
   return WriteReport(html_path, truth, cloud, result, metrics, o);
 }
 
+std::string FirstFailureAnchor(const SceneMetrics& metrics) {
+  for (std::size_t k = 0; k < metrics.tubes.size(); ++k) {
+    const TubeMetrics& t = metrics.tubes[k];
+    if (t.status != TubeStatus::kCorrect && t.reason != TubeReason::kNotVisible) {
+      return "#tube=" + std::to_string(k);
+    }
+  }
+  return "";
+}
+
 std::vector<int> WorstScenes(const std::vector<double>& micro_recall, int count) {
   std::vector<int> order(micro_recall.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);

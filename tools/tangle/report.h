@@ -87,6 +87,10 @@ std::string MachineAndDate();
 /// text is escaped, `code` spans kept).
 std::string MarkdownToHtml(const std::string& markdown);
 
+/// "#tube=K" for the first visible true tube that is not correct (the report opens with it
+/// highlighted), "" when every visible tube is correct.
+std::string FirstFailureAnchor(const SceneMetrics& metrics);
+
 /// Scene indices ordered from the lowest micro-recall (ties: lower index first), at most
 /// `count` of them: the scenes an index page links.
 std::vector<int> WorstScenes(const std::vector<double>& micro_recall, int count);

@@ -137,7 +137,7 @@ std::string WriteSweepIndex(const SweepSpec& sweep, const SweepOptions& opt,
     char text[160];
     std::snprintf(text, sizeof text, "micro-recall %.3f, %d of %d visible tubes correct",
                   m.micro_recall, m.correct_count, m.visible_tube_count);
-    links.push_back({name, where + ", scene " + std::to_string(job.scene), text});
+    links.push_back({name + FirstFailureAnchor(m), where + ", scene " + std::to_string(job.scene), text});
   }
   std::string params;
   for (const auto& p : sweep.parameters) params += (params.empty() ? "" : " and ") + p.name;
