@@ -121,6 +121,16 @@ std::string LittleEndianBytes(const std::vector<T>& values) {
   return out;
 }
 
+// Labels and perceived-tube numbers fit a byte in almost every scene (< 254 tubes): then one
+// byte per point instead of two, a sixth less page to parse.
+int BytesPerValue(const std::vector<std::uint16_t>& values) {
+  return std::all_of(values.begin(), values.end(), [](std::uint16_t v) { return v < 256; }) ? 1 : 2;
+}
+std::string SmallestBytes(const std::vector<std::uint16_t>& values) {
+  if (BytesPerValue(values) == 2) return LittleEndianBytes(values);
+  return std::string(values.begin(), values.end());
+}
+
 std::string Escape(const std::string& s) {
   std::string out;
   for (char c : s) {
@@ -457,8 +467,10 @@ ReportFiles WriteReport(const fs::path& html_path, const GroundTruth& truth, con
                     {"origin", {lo.x(), lo.y(), lo.z()}},
                     {"step", {step.x(), step.y(), step.z()}},
                     {"xyz", Base64(LittleEndianBytes(quantised))},
-                    {"label", Base64(LittleEndianBytes(shown_label))},
-                    {"perceived", Base64(LittleEndianBytes(shown_perceived))}};
+                    {"label", Base64(SmallestBytes(shown_label))},
+                    {"label_bytes", BytesPerValue(shown_label)},
+                    {"perceived", Base64(SmallestBytes(shown_perceived))},
+                    {"perceived_bytes", BytesPerValue(shown_perceived)}};
   json truth_tubes = json::array();
   for (std::size_t k = 0; k < truth.tubes.size(); ++k) {
     const TubeTruth& t = truth.tubes[k];

@@ -92,8 +92,11 @@ constexpr const char* kScript = R"js(
     // as the data are written.
     var n = D.points.count;
     var q = new Uint16Array(decode(D.points.xyz));
-    var label = new Uint16Array(decode(D.points.label));
-    var perc = new Uint16Array(decode(D.points.perceived));
+    function values(b64, bytes) {
+      return bytes === 1 ? new Uint8Array(decode(b64)) : new Uint16Array(decode(b64));
+    }
+    var label = values(D.points.label, D.points.label_bytes);
+    var perc = values(D.points.perceived, D.points.perceived_bytes);
     if (q.length !== 3 * n || label.length !== n || perc.length !== n) throw new Error('point data truncated');
     var tDecoded = performance.now();
     var pos = new Float32Array(3 * n);
