@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -91,6 +92,8 @@ TEST(Gltf, SceneRoundTripReproducesPosesMeshesAndCentrelines) {
     ASSERT_NE(node, nullptr) << t.id;
     const double err = (node->matrix_world - t.T_world_tube.matrix()).cwiseAbs().maxCoeff();
     EXPECT_LE(err, kPoseTolerance) << "tube " << t.id;
+    // The Y-up root node and the reader's inverse are exact permutations (issue 23).
+    EXPECT_TRUE(node->matrix_world == t.T_world_tube.matrix()) << "tube " << t.id;
     const TriangleMesh expected = TubeMesh(t.geometry);
     ASSERT_EQ(node->mesh.vertices.size(), expected.vertices.size());
     EXPECT_EQ(node->mesh.triangles, expected.triangles);
@@ -191,7 +194,11 @@ TEST(Gltf, ChainCentrelineFormAndMissingRadius) {
     points.emplace_back(tinygltf::Value::Array{tinygltf::Value(q.x()), tinygltf::Value(q.y()),
                                                tinygltf::Value(q.z())});
   }
-  model.nodes[0].extras = tinygltf::Value(
+  // The tube node, under the Y-up root node WriteGlb adds.
+  const auto part = std::find_if(model.nodes.begin(), model.nodes.end(),
+                                 [](const tinygltf::Node& n) { return n.name == "part"; });
+  ASSERT_NE(part, model.nodes.end());
+  part->extras = tinygltf::Value(
       tinygltf::Value::Object{{"centreline", tinygltf::Value(std::move(points))}});
   const fs::path out = dir.path() / "chain.gltf";
   ASSERT_TRUE(gltf.WriteGltfSceneToFile(&model, out.string(), true, true, true, false));
