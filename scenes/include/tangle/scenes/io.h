@@ -72,6 +72,8 @@ Cloud CloudFromCapture(const Capture& capture);
 void WritePng16(const fs::path& path, int width, int height, const std::vector<std::uint16_t>& px);
 /// 8-bit grayscale PNG (e.g. 0/255 masks).
 void WritePng8(const fs::path& path, int width, int height, const std::vector<std::uint8_t>& px);
+/// 8-bit RGB PNG bytes (row-major r g b), in memory (for overlays and pages embedding them).
+std::string EncodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb);
 std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* height);
 /// 8-bit grayscale PNG (gray.png, masks); InputError for any other kind.
 std::vector<std::uint8_t> ReadPng8(const fs::path& path, int* width, int* height);
