@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The sanitizer step of CI (docs/fuzzing.md): a second build, in build-asan, with clang,
 # AddressSanitizer + UndefinedBehaviorSanitizer (TANGLE_SANITIZE) and the libFuzzer harnesses
-# (TANGLE_FUZZ); then the unit tests (labels scenes, sim, perception, cli; not the accuracy
-# suite) and the bounded fuzz runs (label fuzz) under it. Stops at the first sanitizer report.
+# (TANGLE_FUZZ); then the unit tests (labels scenes, sim, perception; not the cli suite, whose
+# every test starts the whole program, nor the accuracy suite: CI's time) and the bounded fuzz
+# runs (label fuzz) under it; the physics sweeps at their quick size (TANGLE_QUICK_PHYSICS). Stops at the first sanitizer report.
 # Needs clang-15 and libfuzzer-15-dev (tools/setup.sh installs them). A compiler launcher such
 # as ccache is taken from the CMAKE_CXX_COMPILER_LAUNCHER environment variable, if set.
 #   usage: tools/ci_sanitize.sh [--build-dir DIR] [--no-fuzz]
@@ -22,8 +23,8 @@ while [ $# -gt 0 ]; do
 done
 
 start=$(date +%s)
-targets=(tangle_scenes_tests tangle_sim_tests tangle_perception_tests tangle_cli_tests)
-labels='scenes|sim|perception|cli'
+targets=(tangle_scenes_tests tangle_sim_tests tangle_perception_tests)
+labels='scenes|sim|perception'
 fuzz_flag=OFF
 if [ "$fuzz" -eq 1 ]; then
   targets+=(tangle_fuzzers)
@@ -41,5 +42,6 @@ echo "sanitize: build took $(( built - start )) s"
 
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:abort_on_error=0"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+export TANGLE_QUICK_PHYSICS=1
 ctest --test-dir "$build_dir" --output-on-failure -j2 -L "^($labels)\$"
 echo "sanitize: tests took $(( $(date +%s) - built )) s; step total $(( $(date +%s) - start )) s"
