@@ -496,10 +496,55 @@ std::vector<int> ExplainingTube(const Cloud& cloud, const CameraIntrinsics& in,
   }
   return best_tube;
 }
+/// The result without its point indices (tubes' and segments'), for scoring from geometry.
+PerceptionResult GeometryOnly(const PerceptionResult& result) {
+  PerceptionResult out = result;
+  for (PerceivedTube& t : out.tubes) t.point_indices.clear();
+  if (out.summary.segment_count == 0) out.summary.segment_count = static_cast<int>(out.segments.size());
+  out.segments.clear();
+  out.summary.input_points = 0;  // counted on another copy of the cloud
+  out.index_space = PointIndexSpace::kPixels;
+  return out;
+}
+
+SceneMetrics EvaluateImpl(const GroundTruth& truth, const Cloud& cloud,
+                          const PerceptionResult& result, const EvaluationParams& params);
+
 }  // namespace
 
 SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& cloud, const PerceptionResult& result,
                       const EvaluationParams& params) {
+  const bool indices_usable = result.index_space == PointIndexSpace::kPixels;
+  SceneMetrics m = indices_usable ? EvaluateImpl(truth, cloud, result, params)
+                                  : EvaluateImpl(truth, cloud, GeometryOnly(result), params);
+  m.point_indices_used = false;
+  for (const PerceivedTube& t : result.tubes) m.point_indices_used |= !t.point_indices.empty();
+  m.point_indices_used &= indices_usable;
+  if (!m.point_indices_used && !m.perceived.empty()) {
+    // Scored from geometry alone: the cylinders must lie on this cloud's surfaces. A honest
+    // cylinder explains the measured points of its tube's visible surface (3 mm band); one in
+    // another frame or read in the wrong units explains none.
+    int supported = 0;
+    for (const PerceivedTubeMetrics& p : m.perceived) supported += p.point_count > 0;
+    if (2 * supported < static_cast<int>(m.perceived.size())) {
+      throw InputError("evaluate: only " + std::to_string(supported) + " of " +
+                       std::to_string(m.perceived.size()) +
+                       " perceived tubes have a measured point within " +
+                       std::to_string(static_cast<int>(std::lround(params.explained_band_m * 1000))) +
+                       " mm of their cylinder surfaces: the tubes are not in this cloud's camera "
+                       "frame, or their units are not the declared ones");
+    }
+  }
+  // Without segments nor a segment count (a program that reports only cylinders) the paper's
+  // segmentation error is undefined, not 1.
+  if (m.segment_count == 0 && !m.perceived.empty()) m.segmentation_error = NAN;
+  return m;
+}
+
+namespace {
+
+SceneMetrics EvaluateImpl(const GroundTruth& truth, const Cloud& cloud,
+                          const PerceptionResult& result, const EvaluationParams& params) {
   params.Validate();
   const std::vector<int> tube_of_pixel = CheckInputs(truth, cloud, result);
 
@@ -853,6 +898,8 @@ SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& cloud, const Percep
   }
   return m;
 }
+
+}  // namespace
 
 std::vector<TubeCountRow> AggregateByTubeCount(const std::vector<SceneMetrics>& scenes) {
   std::vector<int> counts;

@@ -86,6 +86,7 @@ std::string MetricsToJson(const SceneMetrics& m) {
   j["length_std_m"] = Value(m.length_std_m);
   j["axis_error_mean_m"] = Value(m.axis_error_mean_m);
   j["axis_error_max_m"] = Value(m.axis_error_max_m);
+  j["point_indices_used"] = m.point_indices_used;
   j["timing"] = {{"pipeline", m.timing.pipeline},
                  {"filtering_s", m.timing.filtering_s},
                  {"segmentation_s", m.timing.segmentation_s},

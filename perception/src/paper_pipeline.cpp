@@ -82,6 +82,7 @@ PerceptionResult PaperPipeline::Run(const Cloud& cloud, PaperDetails* details) c
   s.segment_count = static_cast<int>(d.segments.size());
   s.cylinder_count = static_cast<int>(d.cylinders.size());
   s.filter_counts = d.filtered.counts;
+  result.index_space = cloud.IsOrganized() ? PointIndexSpace::kPixels : PointIndexSpace::kInputPoints;
   return result;
 }
 

@@ -100,6 +100,65 @@ void Append(std::string& out, const T& value) {
   out.append(bytes, sizeof(T));
 }
 
+
+// A cylinder as tubes.json may give it (docs/schemas/tubes.schema.json): a radius (`radius_m`
+// in metres, or `radius` in the file's units) and either both end points or centre, axis and
+// length (`length_m`, or `length` in the file's units). Fields that are given are taken as
+// they are (tangle writes all of them); the others are derived. `to_m` converts the file's units to metres.
+Cylinder ReadCylinder(const Reader& r, const nlohmann::json& cj, const std::string& cp,
+                      double to_m) {
+  const auto has = [&](const char* key) { return cj.is_object() && cj.contains(key); };
+  const auto length_field = [&](const char* metres_key, const char* unit_key, double* out) {
+    if (has(metres_key)) {
+      *out = r.Number(cj, cp, metres_key);
+      return true;
+    }
+    if (has(unit_key)) {
+      *out = r.Number(cj, cp, unit_key) * to_m;
+      return true;
+    }
+    return false;
+  };
+  Cylinder c;
+  if (!cj.is_object()) r.Fail(cp, cj.dump().substr(0, 80), "expected an object");
+  if (!length_field("radius_m", "radius", &c.radius_m)) {
+    r.Fail(cp + "/radius_m", "(missing)", "required (or radius, in the file's units)");
+  }
+  if (!(c.radius_m > 0)) r.Fail(cp + "/radius_m", std::to_string(c.radius_m), "must be > 0");
+  const bool ends = has("end0") && has("end1");
+  double length = 0;
+  const bool has_length = length_field("length_m", "length", &length);
+  if (has_length && length < 0) r.Fail(cp + "/length_m", std::to_string(length), "must be >= 0");
+  if (has("axis")) {
+    c.axis = r.Vector(cj, cp, "axis");
+    if (std::abs(c.axis.norm() - 1.0) > kUnitAxisTolerance) {
+      r.Fail(cp + "/axis", cj["axis"].dump(), "expected a unit vector");
+    }
+    c.axis.normalize();
+  }
+  if (ends) {
+    c.end0 = r.Vector(cj, cp, "end0") * to_m;
+    c.end1 = r.Vector(cj, cp, "end1") * to_m;
+    const Vec3 d = c.end1 - c.end0;
+    if (!has("axis")) {
+      if (d.norm() <= 0) r.Fail(cp + "/end1", cj["end1"].dump(), "equals end0 and there is no axis");
+      c.axis = d.normalized();
+    }
+    c.length_m = has_length ? length : d.norm();
+    c.centre = has("centre") ? Vec3(r.Vector(cj, cp, "centre") * to_m) : Vec3(0.5 * (c.end0 + c.end1));
+  } else {
+    if (!has("centre") || !has("axis") || !has_length) {
+      r.Fail(cp, "(incomplete)", "a cylinder needs end0 and end1, or centre, axis and length_m");
+    }
+    c.centre = r.Vector(cj, cp, "centre") * to_m;
+    c.length_m = length;
+    c.end0 = c.centre - 0.5 * length * c.axis;
+    c.end1 = c.centre + 0.5 * length * c.axis;
+  }
+  if (has("inlier_count")) c.inlier_count = r.Int(cj, cp, "inlier_count", 0);
+  return c;
+}
+
 }  // namespace
 
 std::string TubesToJsonText(const PerceptionResult& result, const std::string& params_json_text) {
@@ -108,6 +167,8 @@ std::string TubesToJsonText(const PerceptionResult& result, const std::string& p
   root["format_version"] = kTubesFormatVersion;
   root["units"] = "m";
   root["frame"] = "input cloud (camera frame for sensor clouds)";
+  root["point_indices_refer_to"] =
+      result.index_space == PointIndexSpace::kPixels ? "organized_pixels" : "input_points";
   root["pipeline"] = s.pipeline;
   Json counts = Json::array();
   for (const auto& [name, n] : s.filter_counts) counts.push_back({{"step", name}, {"points", n}});
@@ -161,6 +222,24 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
     r.Fail("/format_version", std::to_string(version), "expected " + std::to_string(kTubesFormatVersion));
   }
   PerceptionResult out;
+  double to_m = 1.0;  // coordinates and unsuffixed lengths are in the declared units
+  if (root.contains("units")) {
+    const auto& u = root["units"];
+    if (u == "mm") {
+      to_m = 0.001;
+    } else if (u != "m") {
+      r.Fail("/units", u.dump(), "expected \"m\" or \"mm\"");
+    }
+  }
+  if (root.contains("point_indices_refer_to")) {
+    const auto& space = root["point_indices_refer_to"];
+    if (space == "input_points") {
+      out.index_space = PointIndexSpace::kInputPoints;
+    } else if (space != "organized_pixels") {
+      r.Fail("/point_indices_refer_to", space.dump(),
+             "expected \"organized_pixels\" or \"input_points\"");
+    }
+  }
   if (root.contains("pipeline") && root["pipeline"].is_string()) {
     out.summary.pipeline = root["pipeline"].get<std::string>();
   }
@@ -175,10 +254,13 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
       out.summary.joining_s = r.Number(t, p, "joining");
       out.summary.total_s = r.Number(t, p, "total");
     }
-    out.summary.input_points = r.Int(s, "/summary", "input_points", 0);
-    out.summary.filtered_points = r.Int(s, "/summary", "filtered_points", 0);
-    out.summary.segment_count = r.Int(s, "/summary", "segment_count", 0);
-    out.summary.cylinder_count = r.Int(s, "/summary", "cylinder_count", 0);
+    const auto count = [&](const char* key) {
+      return s.is_object() && s.contains(key) ? r.Int(s, "/summary", key, 0) : 0;
+    };
+    out.summary.input_points = count("input_points");
+    out.summary.filtered_points = count("filtered_points");
+    out.summary.segment_count = count("segment_count");
+    out.summary.cylinder_count = count("cylinder_count");
     if (s.contains("filter_counts") && s["filter_counts"].is_array()) {
       for (std::size_t i = 0; i < s["filter_counts"].size(); ++i) {
         const auto& fc = s["filter_counts"][i];
@@ -195,28 +277,20 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
     const std::string tp = "/tubes/" + std::to_string(ti);
     const auto& tj = tubes[ti];
     PerceivedTube tube;
-    tube.length_m = r.Number(tj, tp, "length_m");
-    if (tube.length_m < 0) r.Fail(tp + "/length_m", std::to_string(tube.length_m), "must be >= 0");
     const auto& cyls = r.Member(tj, tp, "cylinders");
     if (!cyls.is_array()) r.Fail(tp + "/cylinders", cyls.dump().substr(0, 80), "expected an array");
     for (std::size_t ci = 0; ci < cyls.size(); ++ci) {
       const std::string cp = tp + "/cylinders/" + std::to_string(ci);
       const auto& cj = cyls[ci];
-      Cylinder c;
-      c.centre = r.Vector(cj, cp, "centre");
-      c.axis = r.Vector(cj, cp, "axis");
-      if (std::abs(c.axis.norm() - 1.0) > kUnitAxisTolerance) {
-        r.Fail(cp + "/axis", cj["axis"].dump(), "expected a unit vector");
-      }
-      c.axis.normalize();
-      c.radius_m = r.Number(cj, cp, "radius_m");
-      if (!(c.radius_m > 0)) r.Fail(cp + "/radius_m", std::to_string(c.radius_m), "must be > 0");
-      c.length_m = r.Number(cj, cp, "length_m");
-      if (c.length_m < 0) r.Fail(cp + "/length_m", std::to_string(c.length_m), "must be >= 0");
-      c.end0 = r.Vector(cj, cp, "end0");
-      c.end1 = r.Vector(cj, cp, "end1");
-      c.inlier_count = r.Int(cj, cp, "inlier_count", 0);
+      Cylinder c = ReadCylinder(r, cj, cp, to_m);
       tube.cylinders.push_back(c);
+    }
+    // A tube's length is optional: without it, the paper's chain length of its cylinders.
+    if (tj.is_object() && tj.contains("length_m")) {
+      tube.length_m = r.Number(tj, tp, "length_m");
+      if (tube.length_m < 0) r.Fail(tp + "/length_m", std::to_string(tube.length_m), "must be >= 0");
+    } else {
+      tube.length_m = ChainLength(tube.cylinders);
     }
     if (tj.contains("point_indices")) tube.point_indices = r.Indices(tj["point_indices"], tp + "/point_indices");
     out.tubes.push_back(std::move(tube));

@@ -558,6 +558,57 @@ TEST(EvaluationInputs, MismatchedCloudsAndResultsAreRejected) {
   expect_error(s.cloud, bad_segment, "segment 0");
 }
 
+// Points on the tubes' end caps lie beyond the axis segments, so only point indices claim
+// them. Seen from above, the two caps of a tube of length L show at most pi r^2 against the
+// mantle's 2 r L: pi r / (2 L + pi r) = 6-8 % for r = 12.5 mm and ThreeTubes' L = 0.24-0.30 m
+// (measured: 5.7 %); the margin is that bound for L = 0.2 m, 9 %.
+constexpr double kCapPointsMargin = 0.09;
+
+TEST(EvaluationInputs, IndicesOfAnotherCloudAreIgnoredAndGeometryScored) {
+  const Scene s = ThreeTubes();
+  const SceneMetrics with_indices = Evaluate(s.truth, s.cloud, PerfectResult(s));
+  EXPECT_TRUE(with_indices.point_indices_used);
+  // The same tubes perceived on an unorganized copy: its indices name other points (here
+  // shifted past the grid, which as pixels would be refused) and its point count differs.
+  PerceptionResult copy = PerfectResult(s);
+  copy.index_space = PointIndexSpace::kInputPoints;
+  copy.summary.input_points += 17;
+  for (PerceivedTube& t : copy.tubes) {
+    for (int& i : t.point_indices) i += static_cast<int>(s.cloud.size());
+  }
+  const SceneMetrics geometry = Evaluate(s.truth, s.cloud, copy);
+  EXPECT_FALSE(geometry.point_indices_used);
+  EXPECT_EQ(geometry.correct_count, 3);
+  EXPECT_EQ(geometry.segment_count, with_indices.segment_count);  // counted, not indexed
+  // The perfect cylinders explain the labelled points on their mantles; the caps' points
+  // (beyond the axis segments) are the indices' alone.
+  EXPECT_LE(geometry.micro_recall, with_indices.micro_recall);
+  EXPECT_GT(geometry.micro_recall, with_indices.micro_recall - kCapPointsMargin);
+  EXPECT_TRUE(std::isnan(geometry.segmented_micro_recall));
+
+  // Cylinders only, no segments: scored, segmentation error undefined.
+  PerceptionResult cylinders = PerfectResult(s);
+  for (PerceivedTube& t : cylinders.tubes) t.point_indices.clear();
+  cylinders.segments.clear();
+  cylinders.summary.input_points = 0;
+  const SceneMetrics bare = Evaluate(s.truth, s.cloud, cylinders);
+  EXPECT_EQ(bare.correct_count, 3);
+  EXPECT_FALSE(bare.point_indices_used);
+  EXPECT_TRUE(std::isnan(bare.segmentation_error));
+
+  // Millimetre coordinates read as metres: no cylinder is near a measured point.
+  PerceptionResult scaled = cylinders;
+  for (PerceivedTube& t : scaled.tubes) {
+    for (Cylinder& c : t.cylinders) c = CylinderBetween(1000 * c.end0, 1000 * c.end1, c.radius_m);
+  }
+  try {
+    Evaluate(s.truth, s.cloud, scaled);
+    ADD_FAILURE() << "no InputError for cylinders 1000x off";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("units"), std::string::npos) << e.what();
+  }
+}
+
 /// A scene folder as tangle generate + perceive leave it, in a fresh temporary folder.
 std::filesystem::path WriteSceneFolder(const Scene& s, const PerceptionResult& r,
                                        const std::string& name) {

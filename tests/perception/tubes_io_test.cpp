@@ -118,6 +118,46 @@ TEST_F(TubesIo, RejectsBadFiles) {
   EXPECT_THROW(ReadTubesJson(dir_ / "missing.json"), InputError);
 }
 
+TEST_F(TubesIo, GeometryOnlyCylindersInMillimetres) {
+  // End points only, in mm; centre, axis and length in mm; both give the same cylinder.
+  const std::string text = R"({"format_version": 1, "units": "mm",
+    "point_indices_refer_to": "input_points",
+    "tubes": [{"cylinders": [
+      {"end0": [-100, 10, 800], "end1": [100, 10, 800], "radius": 12.5},
+      {"centre": [0, 10, 800], "axis": [1, 0, 0], "length": 200, "radius_m": 0.0125}]}]})";
+  const PerceptionResult r = TubesFromJsonText(text, "mm.json");
+  EXPECT_EQ(r.index_space, PointIndexSpace::kInputPoints);
+  ASSERT_EQ(r.tubes.size(), 1u);
+  ASSERT_EQ(r.tubes[0].cylinders.size(), 2u);
+  for (const Cylinder& c : r.tubes[0].cylinders) {
+    EXPECT_NEAR((c.end0 - Vec3(-0.1, 0.01, 0.8)).norm(), 0.0, 1e-12);
+    EXPECT_NEAR((c.end1 - Vec3(0.1, 0.01, 0.8)).norm(), 0.0, 1e-12);
+    EXPECT_NEAR((c.centre - Vec3(0.0, 0.01, 0.8)).norm(), 0.0, 1e-12);
+    EXPECT_NEAR((c.axis - Vec3::UnitX()).norm(), 0.0, 1e-12);
+    EXPECT_NEAR(c.length_m, 0.2, 1e-12);
+    EXPECT_DOUBLE_EQ(c.radius_m, 0.0125);
+  }
+  // Tube length defaults to the chain length: 0.2 + 0.2 + the 0.2 m gap from end1 back to end0.
+  EXPECT_NEAR(r.tubes[0].length_m, 0.6, 1e-12);
+  // What tangle writes says what its indices refer to.
+  EXPECT_NE(TubesToJsonText(r, "").find("\"point_indices_refer_to\": \"input_points\""), std::string::npos);
+  auto fails = [](const std::string& body, const std::string& what) {
+    try {
+      TubesFromJsonText(body, "bad.json");
+      ADD_FAILURE() << "no InputError for " << body;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  fails(R"({"format_version": 1, "units": "cm", "tubes": []})", "/units");
+  fails(R"({"format_version": 1, "tubes": [{"cylinders": [{"radius_m": 0.01, "end0": [0, 0, 1]}]}]})",
+        "/tubes/0/cylinders/0");
+  fails(R"({"format_version": 1, "tubes": [{"cylinders": [{"end0": [0, 0, 1], "end1": [0, 1, 1]}]}]})",
+        "radius_m");
+  fails(R"({"format_version": 1, "tubes": [{"cylinders": [{"radius_m": 0.01, "end0": [0, 0, 1],
+        "end1": [0, 0, 1]}]}]})", "equals end0");
+}
+
 TEST_F(TubesIo, SegmentsAndCylindersPly) {
   Cloud cloud;
   for (int i = 0; i < 20; ++i) cloud.points.emplace_back(0.01f * i, 0.0f, 0.8f);

@@ -160,6 +160,10 @@ struct SceneMetrics {
   double length_mean_m = NAN, length_std_m = NAN;
   /// [m] mean of the per-tube axis errors over correct tubes, and the max; NaN if none.
   double axis_error_mean_m = NAN, axis_error_max_m = NAN;
+  /// Whether perceived points came from the result's point indices as well as from its
+  /// cylinders (false: scored from geometry alone, DESIGN §9 surface band; the indices were
+  /// absent or of another copy of the cloud, PointIndexSpace::kInputPoints).
+  bool point_indices_used = false;
   PerceptionSummary timing;        ///< copied from the result
   std::vector<TubeMetrics> tubes;  ///< one per GroundTruth::tubes entry, same order
   std::vector<PerceivedTubeMetrics> perceived;
@@ -173,7 +177,10 @@ struct SceneMetrics {
 /// cloud's finite points, a cylinder is not finite, or fewer than half of the perceived points
 /// (sampled) lie within radius + 20 mm of their own tube's cylinder axes in this cloud (the
 /// result was computed on another scene, or in another frame). An empty result is valid (all
-/// missed).
+/// missed). A result whose indices are kInputPoints is scored from its cylinders alone
+/// (indices and segments ignored); so is one without indices. Then at least half of the
+/// perceived tubes must explain a measured point (explained_band_m), else InputError (another
+/// frame, or wrong units).
 SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& labelled_cloud,
                       const PerceptionResult& result, const EvaluationParams& params = {});
 

@@ -44,12 +44,24 @@ struct PerceptionSummary {
   std::vector<std::pair<std::string, int>> filter_counts;
 };
 
+/// What the point indices of a result (PerceivedTube::point_indices, segments) index.
+enum class PointIndexSpace {
+  /// Row-major pixels (v * width + u) of the organized cloud the result was computed on: the
+  /// evaluation maps them onto the scene's labelled pixels.
+  kPixels,
+  /// Points of an unorganized input cloud, in its order (e.g. a copy written by another
+  /// program): they cannot be mapped onto a scene's pixels, so the evaluation ignores them and
+  /// scores the tubes from their cylinders alone.
+  kInputPoints,
+};
+
 struct PerceptionResult {
   std::vector<PerceivedTube> tubes;
   PerceptionSummary summary;
   /// For each segment, the input-cloud indices of its points (for segments.ply and the
   /// segmentation metric).
   std::vector<std::vector<int>> segments;
+  PointIndexSpace index_space = PointIndexSpace::kPixels;
 };
 
 }  // namespace tangle
