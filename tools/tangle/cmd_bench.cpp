@@ -12,6 +12,7 @@
 
 #include "cli_util.h"
 #include "commands.h"
+#include "external_pipeline.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/params.h"
 #include "tangle/perception/pipeline.h"
@@ -35,6 +36,22 @@ struct BenchOptions {
   std::uint64_t seed = 1;
   std::string out = "out/bench";
   std::string leao;
+  std::vector<std::string> pipeline_cmds;  ///< NAME=COMMAND, external programs
+  double cmd_timeout_s = ExternalPipeline::kDefaultTimeout_s;
+};
+
+/// A scene an external program failed on: reported, scored as an empty result (all missed).
+struct Failure {
+  std::string scene;
+  std::uint64_t seed = 0;
+  std::string what;
+  std::string stderr_text;
+};
+
+/// Per external pipeline: its failures and the stderr of every run, for the report.
+struct ExternalLog {
+  std::vector<Failure> failures;
+  std::string stderr_log;
 };
 
 std::vector<std::string> SplitCommas(const std::string& s) {
@@ -44,6 +61,13 @@ std::vector<std::string> SplitCommas(const std::string& s) {
   while (std::getline(ss, item, ',')) {
     if (!item.empty()) out.push_back(item);
   }
+  return out;
+}
+
+std::string ReplaceNewlines(const std::string& s) {
+  std::string out;
+  for (const char c : s) out += c == '\n' ? std::string("\n  ") : std::string(1, c);
+  while (!out.empty() && (out.back() == ' ' || out.back() == '\n')) out.pop_back();
   return out;
 }
 
@@ -80,7 +104,35 @@ std::string SceneRowsToCsv(const std::vector<BenchScene>& scenes,
 
 /// Runs `pipeline` `repeats` times on the scene; metrics from the first run (the pipelines
 /// are deterministic), each phase time the median over the repeats.
-SceneMetrics RunScene(const Pipeline& pipeline, const BenchScene& scene, int repeats) {
+/// An external program that fails is logged in `log` and scored as an empty result; its output
+/// is validated like any tubes.json, and a result that does not fit the scene (Evaluate's
+/// InputError) is a failure of the program too.
+SceneMetrics RunScene(const Pipeline& pipeline, const BenchScene& scene, int repeats,
+                      ExternalLog* log = nullptr) {
+  const auto* external = dynamic_cast<const ExternalPipeline*>(&pipeline);
+  if (external && log) {
+    const std::string where = scene.truth.scene_name + " seed " + std::to_string(scene.seed);
+    try {
+      std::vector<double> total;
+      PerceptionResult first;
+      for (int r = 0; r < repeats; ++r) {
+        ExternalRun run = external->RunProgram(scene.cloud);
+        if (!run.stderr_text.empty()) log->stderr_log += "== " + where + "\n" + run.stderr_text + "\n";
+        total.push_back(run.result.summary.total_s);
+        if (r == 0) first = std::move(run.result);
+      }
+      first.summary.total_s = Median(total);
+      return Evaluate(scene.truth, scene.cloud, first);
+    } catch (const ExternalProgramError& e) {
+      log->failures.push_back({scene.truth.scene_name, scene.seed, e.what(), e.stderr_text});
+      if (!e.stderr_text.empty()) log->stderr_log += "== " + where + "\n" + e.stderr_text + "\n";
+    } catch (const InputError& e) {
+      log->failures.push_back({scene.truth.scene_name, scene.seed, e.what(), ""});
+    }
+    PerceptionResult empty;
+    empty.summary.pipeline = pipeline.Name();
+    return Evaluate(scene.truth, scene.cloud, empty);
+  }
   std::vector<double> filt, seg, fit, join, total;
   PerceptionResult first;
   for (int r = 0; r < repeats; ++r) {
@@ -98,6 +150,23 @@ SceneMetrics RunScene(const Pipeline& pipeline, const BenchScene& scene, int rep
   first.summary.joining_s = Median(join);
   first.summary.total_s = Median(total);
   return Evaluate(scene.truth, scene.cloud, first);
+}
+
+/// The failures section of a report and the stderr file of an external pipeline.
+std::string FailuresMarkdown(const std::string& name, const ExternalLog& log, std::size_t scenes,
+                             const std::filesystem::path& out) {
+  WriteFileAtomic(out / ("bench_" + name + "_stderr.txt"), log.stderr_log);
+  std::ostringstream md;
+  md << "\n### Failures of `" << name << "`: " << log.failures.size() << " of " << scenes
+     << " scenes (scored as empty results; stderr of every run in bench_" << name
+     << "_stderr.txt)\n\n";
+  for (const Failure& f : log.failures) {
+    std::string tail = f.stderr_text;
+    if (tail.size() > 400) tail = "..." + tail.substr(tail.size() - 400);
+    md << "- " << f.scene << " seed " << f.seed << ": " << f.what << "\n";
+    if (!tail.empty()) md << "\n  ```\n  " << ReplaceNewlines(tail) << "\n  ```\n";
+  }
+  return md.str();
 }
 
 // A pipeline for a camera `camera_height_m` above the bin floor. The paper pipeline's depth
@@ -126,6 +195,24 @@ struct SetRow {
   double total_s = 0;
 };
 
+/// The built-in pipelines of --pipelines, then the external programs of --pipeline-cmd.
+void MakeBenchPipelines(const BenchOptions& o, std::vector<std::string>* names,
+                        std::vector<std::unique_ptr<Pipeline>>* pipelines) {
+  *names = SplitCommas(o.pipelines);
+  for (const auto& n : *names) pipelines->push_back(MakePipeline(n));
+  for (const auto& text : o.pipeline_cmds) {
+    auto external = std::make_unique<ExternalPipeline>(ParsePipelineCmd(text, o.cmd_timeout_s));
+    if (std::find(names->begin(), names->end(), external->Name()) != names->end()) {
+      throw InputError("--pipeline-cmd: the name '" + external->Name() + "' is taken");
+    }
+    names->push_back(external->Name());
+    pipelines->push_back(std::move(external));
+  }
+  if (names->empty()) {
+    throw InputError("--pipelines: expected a comma-separated list of names (or --pipeline-cmd)");
+  }
+}
+
 // `tangle bench --leao ROOT`: every ROOT/<SET>/<ID>.txt, each sensor, each pipeline.
 void RunLeaoBench(const BenchOptions& o) {
   namespace fs = std::filesystem;
@@ -140,7 +227,9 @@ void RunLeaoBench(const BenchOptions& o) {
   }
   std::sort(files.begin(), files.end());
   if (files.empty()) throw InputError(o.leao + ": no <SET>/<ID>.txt files found");
-  const auto names = SplitCommas(o.pipelines);
+  std::vector<std::string> names;
+  std::vector<std::unique_ptr<Pipeline>> given;
+  MakeBenchPipelines(o, &names, &given);
   const auto sensors = SplitCommas(o.sensor.empty() ? "leao2022-gazebo,zivid-one-plus-l" : o.sensor);
   fs::create_directories(o.out, ec);
   if (ec) throw InputError(o.out + ": cannot create output folder: " + ec.message());
@@ -163,11 +252,15 @@ void RunLeaoBench(const BenchOptions& o) {
       scenes.push_back({std::move(g.truth), CloudFromCapture(g.capture), o.seed});
       set_of.push_back(set);
     }
-    for (const auto& name : names) {
-      const auto pipeline = PipelineForHeight(name, placement.position_m.z());
+    for (std::size_t p = 0; p < names.size(); ++p) {
+      const std::string& name = names[p];
+      const bool external = dynamic_cast<const ExternalPipeline*>(given[p].get()) != nullptr;
+      const auto height_pipeline = external ? nullptr : PipelineForHeight(name, placement.position_m.z());
+      const Pipeline& pipeline = external ? *given[p] : *height_pipeline;
       std::map<std::string, SetRow> rows;
+      ExternalLog log;
       for (std::size_t i = 0; i < scenes.size(); ++i) {
-        const SceneMetrics m = RunScene(*pipeline, scenes[i], o.repeats);
+        const SceneMetrics m = RunScene(pipeline, scenes[i], o.repeats, &log);
         SetRow& r = rows[set_of[i]];
         r.set = set_of[i];
         ++r.scenes;
@@ -205,6 +298,7 @@ void RunLeaoBench(const BenchOptions& o) {
                       r.total_s / r.scenes);
         csv << line;
       }
+      if (external) md << FailuresMarkdown(name + "_" + preset, log, scenes.size(), o.out);
     }
   }
   WriteFileAtomic(fs::path(o.out) / "bench_leao.md", md.str());
@@ -224,10 +318,9 @@ void RunBench(const BenchOptions& o) {
     throw InputError("--tubes: expected 1 <= MIN <= MAX, got " + std::to_string(o.min_tubes) +
                      "-" + std::to_string(o.max_tubes));
   }
-  const auto names = SplitCommas(o.pipelines);
-  if (names.empty()) throw InputError("--pipelines: expected a comma-separated list of names");
+  std::vector<std::string> names;
   std::vector<std::unique_ptr<Pipeline>> pipelines;
-  for (const auto& n : names) pipelines.push_back(MakePipeline(n));
+  MakeBenchPipelines(o, &names, &pipelines);
 
   // Scenes first (same scenes for every pipeline), kept in memory.
   std::vector<BenchScene> scenes;
@@ -261,8 +354,9 @@ void RunBench(const BenchOptions& o) {
   for (std::size_t p = 0; p < pipelines.size(); ++p) {
     std::vector<SceneMetrics> metrics;
     metrics.reserve(scenes.size());
+    ExternalLog log;
     for (std::size_t i = 0; i < scenes.size(); ++i) {
-      metrics.push_back(RunScene(*pipelines[p], scenes[i], o.repeats));
+      metrics.push_back(RunScene(*pipelines[p], scenes[i], o.repeats, &log));
     }
     std::fprintf(stderr, "bench: pipeline %s done\n", names[p].c_str());
     const auto rows = AggregateByTubeCount(metrics);
@@ -271,6 +365,9 @@ void RunBench(const BenchOptions& o) {
        << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/true)
        << "\n### Table 2: accuracy\n\n"
        << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/false);
+    if (dynamic_cast<const ExternalPipeline*>(pipelines[p].get())) {
+      md << FailuresMarkdown(names[p], log, scenes.size(), o.out);
+    }
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + ".csv"),
                     AggregateToCsv(rows));
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
@@ -316,7 +413,16 @@ void AddBenchCommand(CLI::App& app) {
   cmd->add_option("--seed", o->seed, "base seed of the scenes (default 1)");
   cmd->add_option("-o,--out", o->out, "output folder for bench.md and CSV (default out/bench)");
   cmd->add_option("--leao", o->leao, "run the Leão 2022 scenes under this folder instead");
-  cmd->callback([o] { RunBench(*o); });
+  cmd->add_option("--pipeline-cmd", o->pipeline_cmds,
+                  "an external program to score: NAME='PROGRAM {cloud} {out}' (repeatable; "
+                  "docs/external_pipelines.md)");
+  cmd->add_option("--cmd-timeout", o->cmd_timeout_s,
+                  "seconds before an external program is killed (default 300)");
+  cmd->callback([o, cmd] {
+    // With only external programs named, do not also run the default built-in pipeline.
+    if (cmd->count("--pipelines") == 0 && !o->pipeline_cmds.empty()) o->pipelines.clear();
+    RunBench(*o);
+  });
 }
 
 }  // namespace tangle::cli

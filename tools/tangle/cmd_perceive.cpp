@@ -8,6 +8,7 @@
 #include <string>
 
 #include "commands.h"
+#include "external_pipeline.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/perception/tubes_io.h"
 #include "tangle/scenes/error.h"
@@ -25,6 +26,8 @@ struct PerceiveOptions {
   std::string units = "auto";
   std::string segments;
   std::string cylinders;
+  std::string cmd;
+  double timeout_s = ExternalPipeline::kDefaultTimeout_s;
   bool quiet = false;
 };
 
@@ -45,8 +48,25 @@ void RunPerceive(const PerceiveOptions& opt) {
   const std::filesystem::path cloud_path = ResolveCloud(opt.cloud);
   const Cloud cloud = ReadCloud(cloud_path, read);
   if (!warning.empty() && !opt.quiet) std::cerr << "tangle: warning: " << warning << "\n";
-  const auto pipeline = MakePipeline(opt.pipeline, opt.params);
-  const PerceptionResult result = pipeline->Run(cloud);
+  std::unique_ptr<Pipeline> pipeline;
+  PerceptionResult result;
+  if (opt.cmd.empty()) {
+    pipeline = MakePipeline(opt.pipeline, opt.params);
+    result = pipeline->Run(cloud);
+  } else {
+    auto external = std::make_unique<ExternalPipeline>("cmd", opt.cmd, opt.timeout_s, "--cmd");
+    try {
+      ExternalRun run = external->RunProgram(cloud);
+      if (!run.stderr_text.empty()) std::cerr << run.stderr_text;
+      result = std::move(run.result);
+    } catch (const ExternalProgramError& e) {
+      std::cerr << e.stderr_text;
+      // Its output is an outside input (exit 2); a crash or a timeout is a runtime failure.
+      if (e.malformed) throw InputError(e.what());
+      throw;
+    }
+    pipeline = std::move(external);
+  }
   WriteTubesJson(opt.out, result, pipeline->ParamsJson());
   if (!opt.segments.empty()) WriteSegmentsPly(opt.segments, cloud, result);
   if (!opt.cylinders.empty()) WriteCylindersPly(opt.cylinders, result);
@@ -83,6 +103,10 @@ void AddPerceiveCommand(CLI::App& app) {
   cmd->add_option("--units", opt->units, "units of the cloud: m, mm or auto (default auto)");
   cmd->add_option("--segments", opt->segments, "also write the segments as a coloured PLY");
   cmd->add_option("--cylinders", opt->cylinders, "also write the cylinders as a PLY mesh");
+  cmd->add_option("--cmd", opt->cmd,
+                  "run an external program instead of a pipeline: 'PROGRAM {cloud} {out}' reads "
+                  "a PLY and writes tubes.json (docs/external_pipelines.md)");
+  cmd->add_option("--timeout", opt->timeout_s, "seconds before --cmd is killed (default 300)");
   cmd->add_flag("-q,--quiet", opt->quiet, "print nothing on success");
   cmd->callback([opt] { RunPerceive(*opt); });
 }
