@@ -25,6 +25,7 @@ packages=(
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox
+  python3-dev python3-pybind11 python3-numpy python3-pytest python3-jsonschema
 )
 missing=()
 for p in "${packages[@]}"; do
@@ -46,6 +47,7 @@ cmake -S "$here" -B "$build_dir" -DCMAKE_BUILD_TYPE="$build_type" >/dev/null
 echo "setup: building with -j2 (PCL headers need ~1 GiB per compiler process)"
 cmake --build "$build_dir" -j2
 echo "setup: done; the tangle program is $build_dir/tools/tangle"
+bash "$here/tools/install_python.sh" "$build_dir"
 
 if [ "$run_after" -eq 1 ]; then
   "$build_dir/tools/tangle" run
