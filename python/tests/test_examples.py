@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from conftest import EXAMPLES, run_python, run_tangle
+from conftest import EXAMPLES, SOURCE_DIR, run_python, run_tangle
 
 # Measured on 2026-12-18 (docs/external_pipelines.md, Measurements): on the bench's scenes
 # with 1, 2 and 3 tubes (one each) my_pipeline finds 0, 2 and 1 correct tubes (3 of 6) and
@@ -110,3 +110,22 @@ def test_perceive_cmd_failures_exit_with_the_programs_stderr(cli_scene_dir, tmp_
     r = run_tangle("perceive", cli_scene_dir, "--cmd", "cat", "-o", tmp_path / "t.json", check=False)
     assert r.returncode == 2 and "{cloud} and {out}" in r.stderr
     assert not (tmp_path / "t.json").exists()
+
+
+def test_leao_bench_scores_external_programs_too(tmp_path):
+    # The dataset is read from ../shared, as by the C++ Leão tests (README, "Data and citations").
+    source = os.path.join(SOURCE_DIR, "..", "shared", "datasets", "leao2022", "A3", "1.txt")
+    assert os.path.exists(source), "the Leão 2022 dataset is missing: " + source
+    root = tmp_path / "leao" / "A3"
+    root.mkdir(parents=True)
+    os.symlink(os.path.abspath(source), root / "1.txt")
+    script = os.path.join(EXAMPLES, "my_pipeline.py")
+    run_tangle("bench", "--leao", tmp_path / "leao", "--sensor", "leao2022-gazebo", "--repeats", "1",
+               "-o", tmp_path / "out", "--pipeline-cmd",
+               "mine=%s %s {cloud} {out}" % (shlex.quote(sys.executable), shlex.quote(script)),
+               "--pipeline-cmd", "crash=exit 7; {cloud} {out}")
+    md = (tmp_path / "out" / "bench_leao.md").read_text()
+    assert "## Pipeline `mine`, sensor `leao2022-gazebo`" in md
+    assert re.search(r"\| A3 \| 1 \| [0-9.]+ \| \d+ \|", md)
+    assert "### Failures of `crash_leao2022-gazebo`: 1 of 1 scenes" in md
+    assert "exited with status 7" in md
