@@ -27,6 +27,7 @@ packages=(
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox
   python3-dev python3-pybind11 python3-numpy python3-pytest python3-jsonschema
+  python3-open3d  # tests only: Open3D reads cloud.ply as a user would (docs/file_formats.md)
 )
 missing=()
 for p in "${packages[@]}"; do
