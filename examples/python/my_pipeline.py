@@ -2,7 +2,7 @@
 """A small external perception program for tangle, numpy only: my_pipeline.py CLOUD.ply OUT.json
 
 What `tangle perceive --cmd` and `tangle bench --pipeline-cmd` expect of any program: read the
-PLY tangle writes (binary little-endian, float x y z [m] in the camera frame, uint pixel, and
+PLY tangle writes (binary little-endian, float x y z [m] in the camera frame, int pixel, and
 "comment organized W H"), write a tubes.json (docs/schemas/tubes.schema.json), exit 0.
 
 The method is deliberately simple, a baseline and not the paper's algorithm:
@@ -50,8 +50,10 @@ def read_ply(path):
     header = data[:end].decode("ascii").splitlines()
     if "format binary_little_endian 1.0" not in header:
         raise SystemExit("my_pipeline: %s: expected a binary little-endian PLY" % path)
-    types = {"float": "<f4", "double": "<f8", "uint": "<u4", "int": "<i4", "ushort": "<u2",
-             "uchar": "u1", "short": "<i2", "char": "i1"}
+    types = {"float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8",
+             "uint": "<u4", "uint32": "<u4", "int": "<i4", "int32": "<i4", "ushort": "<u2",
+             "uint16": "<u2", "short": "<i2", "int16": "<i2", "uchar": "u1", "uint8": "u1",
+             "char": "i1", "int8": "i1"}
     fields, count, width, height = [], 0, 0, 0
     for line in header:
         words = line.split()

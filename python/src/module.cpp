@@ -207,6 +207,16 @@ Scene LoadScene(const fs::path& dir) {
   } else if (cloud.HasLabels()) {
     c.labels = std::move(cloud.labels);
   }
+  if (fs::exists(dir / "gray.png")) {
+    int w = 0, h = 0;
+    std::vector<std::uint8_t> gray = ReadPng8(dir / "gray.png", &w, &h);
+    if (w != c.width || h != c.height) {
+      throw InputError((dir / "gray.png").string() + ": " + std::to_string(w) + " x " +
+                       std::to_string(h) + ", expected the cloud's " + std::to_string(c.width) +
+                       " x " + std::to_string(c.height));
+    }
+    c.gray = std::move(gray);
+  }
   if (read_png("depth_exact.png", &px)) {
     for (std::size_t i = 0; i < c.size(); ++i) {
       c.depth_exact_m[i] = static_cast<float>(px[i] * kDepthPngScale_m);
@@ -265,6 +275,13 @@ PYBIND11_MODULE(_core, m) {
             return View(self, s.data.capture.labels.data(), {s.data.capture.height, s.data.capture.width});
           },
           "Label per pixel H x W uint16: 0 nothing, 1 bin, 2 + k tube k (a view).")
+      .def_property_readonly(
+          "gray",
+          [](py::object self) {
+            Scene& s = self.cast<Scene&>();
+            return View(self, s.data.capture.gray.data(), {s.data.capture.height, s.data.capture.width});
+          },
+          "Intensity image H x W uint8 (the projector's light seen by the camera; a view).")
       .def("_truth_json", [](const Scene& s) { return GroundTruthToJsonText(s.data.truth); })
       .def("_spec_json", [](const Scene& s) { return SceneSpecToJsonText(s.data.spec); })
       .def("_times", [](const Scene& s) {

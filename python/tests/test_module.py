@@ -13,12 +13,12 @@ H, W = 1200, 1920  # zivid-one-plus-l
 
 
 def read_tangle_ply(path):
-    """x y z (float), label (ushort), pixel (uint) of a PLY written by tangle, with numpy."""
+    """x y z (float), label (uint16), pixel (int) of a PLY written by tangle, with numpy."""
     data = open(path, "rb").read()
     end = data.index(b"end_header\n") + len(b"end_header\n")
     header = data[:end].decode().splitlines()
     count = next(int(l.split()[2]) for l in header if l.startswith("element vertex"))
-    types = {"float": "<f4", "ushort": "<u2", "uint": "<u4"}
+    types = {"float": "<f4", "ushort": "<u2", "uint16": "<u2", "uint": "<u4", "int": "<i4"}
     fields = [(l.split()[2], types[l.split()[1]]) for l in header if l.startswith("property")]
     return np.frombuffer(data, dtype=np.dtype(fields), count=count, offset=end)
 
@@ -28,6 +28,7 @@ def test_arrays_have_the_sensor_shape_and_types(scene):
     assert scene.depth.shape == (H, W) and scene.depth.dtype == np.float32
     assert scene.depth_exact.shape == (H, W) and scene.depth_exact.dtype == np.float32
     assert scene.labels.shape == (H, W) and scene.labels.dtype == np.uint16
+    assert scene.gray.shape == (H, W) and scene.gray.dtype == np.uint8
     measured = np.isfinite(scene.cloud[..., 2])
     assert 0.3 * H * W < measured.sum() < H * W
     # depth is the z of the measured points, 0 elsewhere
@@ -43,6 +44,7 @@ def test_arrays_are_views_on_the_cpp_buffers(scene):
     assert np.shares_memory(scene.labels, scene.labels)
     assert np.shares_memory(scene.depth, scene.depth)
     assert np.shares_memory(scene.depth_exact, scene.depth_exact)
+    assert np.shares_memory(scene.gray, scene.gray)
 
 
 def test_a_write_through_the_view_reaches_cpp(tmp_path):
@@ -65,7 +67,7 @@ def test_a_view_keeps_its_scene_alive():
 def test_files_equal_the_cli_for_the_same_spec_and_seed(scene, cli_scene_dir, tmp_path):
     scene.write(tmp_path / "py")
     for name in ["spec.json", "truth.json", "cloud.ply", "cloud.pcd", "depth.png",
-                 "depth_exact.png", "labels.png", "scene.glb"]:
+                 "depth_exact.png", "labels.png", "gray.png", "scene.glb"]:
         assert (tmp_path / "py" / name).read_bytes() == (cli_scene_dir / name).read_bytes(), name
 
 
@@ -86,6 +88,7 @@ def test_load_scene_reads_back_what_generate_wrote(scene, cli_scene_dir):
     assert np.array_equal(loaded.cloud, scene.cloud, equal_nan=True)
     assert np.array_equal(loaded.labels, scene.labels)
     assert np.array_equal(loaded.depth, scene.depth)
+    assert np.array_equal(loaded.gray, scene.gray)
     # depth_exact.png stores 0.1 mm steps: rounding error at most half a step
     assert np.max(np.abs(loaded.depth_exact - scene.depth_exact)) <= 0.5e-4 + 1e-7
     assert loaded.truth == scene.truth
