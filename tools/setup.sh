@@ -27,6 +27,7 @@ packages=(
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
   gnuplot-nox libjs-three chromium
   clang-15 libfuzzer-15-dev
+  python3-dev python3-pybind11 python3-numpy python3-pytest python3-jsonschema
   python3-open3d  # tests only: Open3D reads cloud.ply as a user would (docs/file_formats.md)
 )
 missing=()
@@ -62,6 +63,7 @@ else
   echo "setup: npm not found; the k8s recipe test (ctest -L cluster) will skip itself"
 fi
 echo "setup: done; the tangle program is $build_dir/tools/tangle"
+bash "$here/tools/install_python.sh" "$build_dir"
 
 if [ "$run_after" -eq 1 ]; then
   "$build_dir/tools/tangle" run
