@@ -8,6 +8,12 @@ target_compile_definitions(tangle PRIVATE TANGLE_VERSION="${PROJECT_VERSION}"
                            TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}")
 tangle_target_warnings(tangle)
 
+# Regenerates perception/params/paper.json from the defaults; a program, never a test.
+add_executable(tangle_update_params EXCLUDE_FROM_ALL ${CMAKE_CURRENT_SOURCE_DIR}/update_params.cpp)
+target_link_libraries(tangle_update_params PRIVATE tangle::scenes tangle::perception)
+target_compile_definitions(tangle_update_params PRIVATE TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}")
+tangle_target_warnings(tangle_update_params)
+
 if(TANGLE_BUILD_BENCHMARKS)
   file(GLOB TANGLE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*_bench.cpp)
   foreach(src ${TANGLE_BENCH_SOURCES})

@@ -3,11 +3,13 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
+#include "tangle/scenes/limits.h"
 
 namespace tangle {
 
@@ -62,7 +64,8 @@ class Reader {
     out.reserve(j.size());
     for (std::size_t i = 0; i < j.size(); ++i) {
       if (!j[i].is_number_integer() || j[i].get<std::int64_t>() < 0 || j[i].get<std::int64_t>() > INT32_MAX) {
-        Fail(ptr + "/" + std::to_string(i), j[i].dump(), "expected an index >= 0");
+        Fail(ptr + "/" + std::to_string(i), Printable(j[i].dump()),
+             "expected an integer point index in [0, 2147483647]");
       }
       out.push_back(j[i].get<int>());
     }
@@ -72,6 +75,12 @@ class Reader {
  private:
   std::string source_;
 };
+
+std::string Num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
 
 // Distinct, saturated colours from the golden-angle hue sequence; deterministic.
 std::array<std::uint8_t, 3> Colour(std::size_t k) {
@@ -210,11 +219,26 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
       }
       c.axis.normalize();
       c.radius_m = r.Number(cj, cp, "radius_m");
-      if (!(c.radius_m > 0)) r.Fail(cp + "/radius_m", std::to_string(c.radius_m), "must be > 0");
+      if (!(c.radius_m > 0) || c.radius_m > kMaxTubeRadius_m) {
+        r.Fail(cp + "/radius_m", cj["radius_m"].dump(),
+               "expected a radius in (0, " + Num(kMaxTubeRadius_m) + "] m (limits.h)");
+      }
       c.length_m = r.Number(cj, cp, "length_m");
-      if (c.length_m < 0) r.Fail(cp + "/length_m", std::to_string(c.length_m), "must be >= 0");
+      if (c.length_m < 0 || c.length_m > kMaxTubeLength_m) {
+        r.Fail(cp + "/length_m", cj["length_m"].dump(),
+               "expected a length in [0, " + Num(kMaxTubeLength_m) + "] m (limits.h)");
+      }
       c.end0 = r.Vector(cj, cp, "end0");
       c.end1 = r.Vector(cj, cp, "end1");
+      for (const char* key : {"centre", "end0", "end1"}) {
+        const Vec3 v = std::string(key) == "centre" ? c.centre
+                       : std::string(key) == "end0" ? c.end0
+                                                    : c.end1;
+        if (v.cwiseAbs().maxCoeff() > kMaxCoordinate_m) {
+          r.Fail(cp + "/" + key, cj[key].dump(),
+                 "expected coordinates within +-" + Num(kMaxCoordinate_m) + " m (limits.h)");
+        }
+      }
       c.inlier_count = r.Int(cj, cp, "inlier_count", 0);
       tube.cylinders.push_back(c);
     }

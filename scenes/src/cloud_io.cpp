@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -15,6 +16,7 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
+#include "tangle/scenes/limits.h"
 
 namespace tangle {
 namespace {
@@ -138,28 +140,60 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
     };
     if (line_no == 1) continue;  // "ply"
     if (word == "format") {
-      std::string f, v;
-      ls >> f >> v;
+      if (have_format) PlyFail(path, where() + ": a second format line");
+      std::string f, v, extra;
+      ls >> f >> v >> extra;
       if (f == "ascii") format = PlyFormat::kAscii;
       else if (f == "binary_little_endian") format = PlyFormat::kBinaryLittle;
       else if (f == "binary_big_endian") format = PlyFormat::kBinaryBig;
-      else PlyFail(path, where() + ": unknown format \"" + f + "\"");
+      else PlyFail(path, where() + ": unknown format \"" + Printable(f) + "\"");
+      if (v != "1.0" || !extra.empty()) {
+        PlyFail(path, where() + ": expected PLY version 1.0, got \"" +
+                          Printable(line.substr(std::min(line.size(), std::size_t{7}))) + "\"");
+      }
       have_format = true;
     } else if (word == "comment" || word == "obj_info") {
       std::string key;
       ls >> key;
       if (key == "tangle" && line.find("unit m,") != std::string::npos) raw.declares_metres = true;
       if (key == "organized") {
-        ls >> raw.organized_width >> raw.organized_height;
-        if (!ls || raw.organized_width <= 0 || raw.organized_height <= 0) {
-          PlyFail(path, where() + ": expected \"comment organized WIDTH HEIGHT\"");
+        long long w = 0, h = 0;
+        ls >> w >> h;
+        if (!ls || w <= 0 || h <= 0) {
+          PlyFail(path, where() + ": expected \"comment organized WIDTH HEIGHT\", got \"" +
+                            Printable(line) + "\"");
         }
+        if (w > kMaxImageSide_px || h > kMaxImageSide_px ||
+            static_cast<unsigned long long>(w) * static_cast<unsigned long long>(h) >
+                kMaxImagePixels) {
+          PlyFail(path, where() + ": organized grid " + std::to_string(w) + " x " +
+                            std::to_string(h) + " exceeds the limits (each side <= " +
+                            std::to_string(kMaxImageSide_px) + " px, at most " +
+                            std::to_string(kMaxImagePixels) + " pixels)");
+        }
+        raw.organized_width = static_cast<int>(w);
+        raw.organized_height = static_cast<int>(h);
       }
     } else if (word == "element") {
       PlyElement e;
       long long count = -1;
       ls >> e.name >> count;
-      if (!ls || count < 0) PlyFail(path, where() + ": expected \"element NAME COUNT\"");
+      if (!ls || count < 0) {
+        PlyFail(path, where() + ": expected \"element NAME COUNT\", got \"" + Printable(line) +
+                          "\"");
+      }
+      // Every element record takes at least one byte, so a count beyond the file size lies.
+      const auto ucount = static_cast<unsigned long long>(count);
+      if (e.name == "vertex" && ucount > kMaxCloudPoints) {
+        PlyFail(path, where() + ": element vertex count " + std::to_string(count) +
+                          " exceeds the " + std::to_string(kMaxCloudPoints) +
+                          " points tangle reads (limits.h)");
+      }
+      if (ucount > data.size()) {
+        PlyFail(path, where() + ": element " + Printable(e.name) + " count " +
+                          std::to_string(count) + " exceeds the file size of " +
+                          std::to_string(data.size()) + " bytes (truncated or lying header)");
+      }
       e.count = static_cast<std::size_t>(count);
       elements.push_back(e);
     } else if (word == "property") {
@@ -176,14 +210,16 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
         ls >> p.name;
         p.type = type;
         p.size = TypeSize(type);
-        if (p.size == 0) PlyFail(path, where() + ": unknown property type \"" + type + "\"");
+        if (p.size == 0) {
+          PlyFail(path, where() + ": unknown property type \"" + Printable(type) + "\"");
+        }
       }
       elements.back().properties.push_back(p);
     } else if (word == "end_header") {
       ended = true;
       break;
     } else if (!word.empty()) {
-      PlyFail(path, where() + ": unexpected header keyword \"" + word + "\"");
+      PlyFail(path, where() + ": unexpected header keyword \"" + Printable(word) + "\"");
     }
   }
   if (!ended) PlyFail(path, "header has no end_header line (truncated file?)");
@@ -202,7 +238,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
     }
     for (const auto& p : elements[e].properties) {
       if (p.is_list) {
-        PlyFail(path, "element \"" + elements[e].name +
+        PlyFail(path, "element \"" + Printable(elements[e].name) +
                           "\" with list properties before the vertex element is not supported");
       }
     }
@@ -215,7 +251,9 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
   int ix = -1, iy = -1, iz = -1, ilabel = -1, ipixel = -1;
   for (std::size_t k = 0; k < vertex->properties.size(); ++k) {
     const auto& p = vertex->properties[k];
-    if (p.is_list) PlyFail(path, "vertex property \"" + p.name + "\" is a list (unsupported)");
+    if (p.is_list) {
+      PlyFail(path, "vertex property \"" + Printable(p.name) + "\" is a list (unsupported)");
+    }
     const int idx = static_cast<int>(k);
     if (p.name == "x") ix = idx;
     else if (p.name == "y") iy = idx;
@@ -227,16 +265,28 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
   for (int k : {ix, iy, iz}) {
     const auto& t = vertex->properties[k].type;
     if (t != "float" && t != "float32" && t != "double" && t != "float64") {
-      PlyFail(path, "vertex property \"" + vertex->properties[k].name + "\" has type " + t +
-                        ", expected float or double");
+      PlyFail(path, "vertex property \"" + vertex->properties[k].name + "\" has type " +
+                        Printable(t) + ", expected float or double");
     }
   }
   const std::size_t n = vertex->count;
   if (n == 0) PlyFail(path, "contains no points (element vertex 0)");
-  raw.points.resize(n);
-  if (ilabel >= 0) raw.labels.resize(n);
-  if (ipixel >= 0) raw.pixels.resize(n);
   const bool last_element = vertex_index + 1 == elements.size();
+  // Labels are ushort and pixel indices uint in the files tangle writes; any other value
+  // (negative, fractional, NaN, too large) is an error, not a silent cast.
+  auto check_index = [&](std::size_t i, const char* what, double v, double max) {
+    if (!(v >= 0.0 && v <= max && v == std::floor(v))) {
+      std::ostringstream os;
+      os << "vertex " << i << ": " << what << " " << v << " is not an integer in [0, " << max
+         << "]";
+      PlyFail(path, os.str());
+    }
+  };
+  auto allocate = [&] {
+    raw.points.resize(n);
+    if (ilabel >= 0) raw.labels.resize(n);
+    if (ipixel >= 0) raw.pixels.resize(n);
+  };
 
   if (format != PlyFormat::kAscii) {
     const int stride = vertex->Stride();
@@ -253,6 +303,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
                         std::to_string(have - need) + " more bytes follow them (byte " +
                         std::to_string(offset + need) + "): the vertex count is wrong");
     }
+    allocate();
     std::vector<int> prop_offset(vertex->properties.size());
     int acc = 0;
     for (std::size_t k = 0; k < vertex->properties.size(); ++k) {
@@ -281,18 +332,30 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
                       ReadBinaryValue(rec + prop_offset[iz], vertex->properties[iz].type, swap)));
       }
       if (ilabel >= 0) {
-        raw.labels[i] = static_cast<std::uint16_t>(
-            ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap));
+        const double v =
+            ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap);
+        check_index(i, "label", v, 65535.0);
+        raw.labels[i] = static_cast<std::uint16_t>(v);
       }
       if (ipixel >= 0) {
-        raw.pixels[i] = static_cast<std::uint32_t>(
-            ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
+        const double v =
+            ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap);
+        check_index(i, "pixel", v, 4294967295.0);
+        raw.pixels[i] = static_cast<std::uint32_t>(v);
       }
     }
   } else {
     // ascii: one vertex per line.
     std::size_t p = offset;
     const std::size_t np = vertex->properties.size();
+    // A vertex line holds np numbers of at least one character, each followed by a blank.
+    const std::size_t have = data.size() > offset ? data.size() - offset : 0;
+    if (n > have / (2 * np)) {
+      PlyFail(path, "truncated: the header declares " + std::to_string(n) + " vertices of " +
+                        std::to_string(np) + " numbers, but only " + std::to_string(have) +
+                        " bytes follow the header");
+    }
+    allocate();
     std::vector<double> values(np);
     for (std::size_t i = 0; i < n; ++i) {
       const std::size_t eol = data.find('\n', p);
@@ -308,11 +371,19 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
         values[k] = std::strtod(c, &end);
         if (end == c) {
           PlyFail(path, "vertex " + std::to_string(i) + " (byte " + std::to_string(p) +
-                            "): expected " + std::to_string(np) + " numbers, got \"" + line +
-                            "\"");
+                            "): expected " + std::to_string(np) + " numbers, got \"" +
+                            Printable(line) + "\"");
         }
         c = end;
       }
+      while (*c == ' ' || *c == '\t' || *c == '\r') ++c;
+      if (*c != '\0') {
+        PlyFail(path, "vertex " + std::to_string(i) + " (byte " + std::to_string(p) +
+                          "): more than " + std::to_string(np) + " numbers, got \"" +
+                          Printable(line) + "\"");
+      }
+      if (ilabel >= 0) check_index(i, "label", values[ilabel], 65535.0);
+      if (ipixel >= 0) check_index(i, "pixel", values[ipixel], 4294967295.0);
       raw.points[i] = Vec3f(static_cast<float>(values[ix]), static_cast<float>(values[iy]),
                             static_cast<float>(values[iz]));
       if (ilabel >= 0) raw.labels[i] = static_cast<std::uint16_t>(values[ilabel]);
@@ -340,12 +411,18 @@ Cloud AssembleCloud(const fs::path& path, RawCloud raw) {
     cloud.height = static_cast<int>(H);
     cloud.points.assign(W * H, Vec3f(kNaN, kNaN, kNaN));
     if (!raw.labels.empty()) cloud.labels.assign(W * H, 0);
+    std::vector<bool> seen(W * H, false);
     for (std::size_t i = 0; i < n; ++i) {
       if (raw.pixels[i] >= W * H) {
         PlyFail(path, "vertex " + std::to_string(i) + ": pixel index " +
                           std::to_string(raw.pixels[i]) + " outside the organized " +
                           std::to_string(W) + " x " + std::to_string(H) + " grid");
       }
+      if (seen[raw.pixels[i]]) {
+        PlyFail(path, "vertex " + std::to_string(i) + ": pixel index " +
+                          std::to_string(raw.pixels[i]) + " appears a second time");
+      }
+      seen[raw.pixels[i]] = true;
       cloud.points[raw.pixels[i]] = raw.points[i];
       if (!raw.labels.empty()) cloud.labels[raw.pixels[i]] = raw.labels[i];
     }
@@ -371,19 +448,37 @@ Cloud AssembleCloud(const fs::path& path, RawCloud raw) {
 }
 
 // PCL's PCDReader dereferences a malformed header (a segfault on a file of garbage, seen with
-// PCL 1.13), so the header and the data size are checked here before PCL reads the file.
+// PCL 1.13), drops fields of an unknown TYPE and reads ASCII rows of the wrong length, so
+// the header, the data size and every ASCII row are checked here before PCL reads the file.
 void CheckPcdHeader(const fs::path& path) {
   const std::string data = ReadFile(path);
+  const std::string file = path.string();
   std::size_t pos = 0;
   int line_no = 0;
-  std::size_t fields = 0, sizes = 0, types = 0, point_bytes = 0;
+  std::size_t point_bytes = 0;
   long long width = -1, height = -1, points = -1;
   std::string format;
-  std::vector<int> size_list, count_list;
+  std::vector<std::string> field_list, type_list;
+  std::vector<long long> size_list, count_list;
+  bool have_sizes = false, have_types = false;
+  auto fail = [&](const std::string& msg) {
+    throw InputError(file + ": PCD header line " + std::to_string(line_no) + ": " + msg);
+  };
+  // A non-negative integer token (sizes, counts, WIDTH, HEIGHT, POINTS), at most `max`.
+  auto integer = [&](const std::string& key, const std::string& tok, long long max) {
+    long long v = 0;
+    const auto r = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+    if (r.ec != std::errc() || r.ptr != tok.data() + tok.size() || v < 0 || v > max) {
+      fail(key + " \"" + Printable(tok) + "\": expected an integer in [0, " +
+           std::to_string(max) + "]");
+    }
+    return v;
+  };
   while (pos < data.size()) {
     const std::size_t eol = data.find('\n', pos);
     if (eol == std::string::npos) break;
     std::string line = data.substr(pos, eol - pos);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
     pos = eol + 1;
     ++line_no;
     if (line.empty() || line[0] == '#') continue;
@@ -392,55 +487,132 @@ void CheckPcdHeader(const fs::path& path) {
     ls >> key;
     std::vector<std::string> toks;
     while (ls >> tok) toks.push_back(tok);
+    const long long kMaxPoints = static_cast<long long>(kMaxCloudPoints);
     if (key == "VERSION") {
     } else if (key == "FIELDS") {
-      fields = toks.size();
+      field_list = toks;
     } else if (key == "SIZE") {
-      sizes = toks.size();
-      for (const auto& t : toks) size_list.push_back(std::atoi(t.c_str()));
+      have_sizes = true;
+      for (const auto& t : toks) {
+        const long long v = integer("SIZE", t, 8);
+        if (v != 1 && v != 2 && v != 4 && v != 8) fail("SIZE " + t + ": expected 1, 2, 4 or 8");
+        size_list.push_back(v);
+      }
     } else if (key == "TYPE") {
-      types = toks.size();
+      have_types = true;
+      for (const auto& t : toks) {
+        if (t != "I" && t != "U" && t != "F") {
+          fail("TYPE \"" + Printable(t) + "\" of field " + std::to_string(type_list.size()) +
+               ": expected I, U or F");
+        }
+        type_list.push_back(t);
+      }
     } else if (key == "COUNT") {
-      for (const auto& t : toks) count_list.push_back(std::atoi(t.c_str()));
+      for (const auto& t : toks) {
+        const long long v = integer("COUNT", t, 1024);
+        if (v < 1) fail("COUNT 0: expected >= 1");
+        count_list.push_back(v);
+      }
     } else if (key == "WIDTH" && toks.size() == 1) {
-      width = std::atoll(toks[0].c_str());
+      width = integer("WIDTH", toks[0], kMaxPoints);
     } else if (key == "HEIGHT" && toks.size() == 1) {
-      height = std::atoll(toks[0].c_str());
+      height = integer("HEIGHT", toks[0], kMaxPoints);
     } else if (key == "VIEWPOINT") {
     } else if (key == "POINTS" && toks.size() == 1) {
-      points = std::atoll(toks[0].c_str());
+      points = integer("POINTS", toks[0], kMaxPoints);
     } else if (key == "DATA" && toks.size() == 1) {
       format = toks[0];
       break;
     } else {
-      throw InputError(path.string() + ": PCD header line " + std::to_string(line_no) +
-                       ": unexpected \"" + line.substr(0, 40) + "\"");
+      fail("unexpected \"" + Printable(line) + "\"");
     }
   }
-  if (format.empty()) throw InputError(path.string() + ": not a PCD file (no DATA line)");
-  if (fields == 0 || sizes != fields || types != fields ||
-      (!count_list.empty() && count_list.size() != fields)) {
-    throw InputError(path.string() + ": PCD header FIELDS, SIZE, TYPE and COUNT disagree");
-  }
-  if (width <= 0 || height <= 0 || points < 0 || width * height != points) {
-    throw InputError(path.string() + ": PCD header WIDTH x HEIGHT (" + std::to_string(width) +
-                     " x " + std::to_string(height) + ") disagrees with POINTS " +
-                     std::to_string(points));
+  if (format.empty()) throw InputError(file + ": not a PCD file (no DATA line)");
+  const std::size_t fields = field_list.size();
+  if (fields == 0 || !have_sizes || !have_types || size_list.size() != fields ||
+      type_list.size() != fields || (!count_list.empty() && count_list.size() != fields)) {
+    throw InputError(file + ": PCD header FIELDS (" + std::to_string(fields) + "), SIZE (" +
+                     std::to_string(size_list.size()) + "), TYPE (" +
+                     std::to_string(type_list.size()) + ") and COUNT disagree");
   }
   for (std::size_t i = 0; i < fields; ++i) {
-    const int count = count_list.empty() ? 1 : count_list[i];
+    if (type_list[i] == "F" && size_list[i] != 4 && size_list[i] != 8) {
+      throw InputError(file + ": PCD field " + Printable(field_list[i]) + ": TYPE F with SIZE " +
+                       std::to_string(size_list[i]) + " (expected 4 or 8)");
+    }
+  }
+  if (width <= 0 || height <= 0 || points < 0 || width * height != points) {
+    throw InputError(file + ": PCD header WIDTH x HEIGHT (" + std::to_string(width) + " x " +
+                     std::to_string(height) + ") disagrees with POINTS " +
+                     std::to_string(points));
+  }
+  if (height > 1 && (width > kMaxImageSide_px || height > kMaxImageSide_px)) {
+    throw InputError(file + ": PCD organized grid " + std::to_string(width) + " x " +
+                     std::to_string(height) + " exceeds " + std::to_string(kMaxImageSide_px) +
+                     " px a side (limits.h)");
+  }
+  std::size_t values_per_point = 0;
+  for (std::size_t i = 0; i < fields; ++i) {
+    const long long count = count_list.empty() ? 1 : count_list[i];
     point_bytes += static_cast<std::size_t>(size_list[i]) * count;
+    values_per_point += static_cast<std::size_t>(count);
   }
   if (format == "binary") {
     const std::size_t need = point_bytes * static_cast<std::size_t>(points);
     if (data.size() - pos < need) {
-      throw InputError(path.string() + ": truncated: the header declares " +
-                       std::to_string(points) + " points (" + std::to_string(need) +
-                       " bytes from byte " + std::to_string(pos) + "), only " +
-                       std::to_string(data.size() - pos) + " bytes follow");
+      throw InputError(file + ": truncated: the header declares " + std::to_string(points) +
+                       " points (" + std::to_string(need) + " bytes from byte " +
+                       std::to_string(pos) + "), only " + std::to_string(data.size() - pos) +
+                       " bytes follow");
     }
-  } else if (format != "ascii" && format != "binary_compressed") {
-    throw InputError(path.string() + ": unknown PCD DATA format \"" + format + "\"");
+  } else if (format == "ascii") {
+    // One row per point with exactly values_per_point numbers (nan allowed).
+    long long row = 0;
+    while (pos < data.size()) {
+      std::size_t eol = data.find('\n', pos);
+      if (eol == std::string::npos) eol = data.size();
+      std::string_view text(data.data() + pos, eol - pos);
+      const std::size_t row_start = pos;
+      pos = eol + 1;
+      ++line_no;
+      std::size_t k = 0, count = 0;
+      bool blank = true;
+      while (k < text.size()) {
+        while (k < text.size() && std::isspace(static_cast<unsigned char>(text[k]))) ++k;
+        if (k >= text.size()) break;
+        std::size_t e = k;
+        while (e < text.size() && !std::isspace(static_cast<unsigned char>(text[e]))) ++e;
+        const std::string token(text.substr(k, e - k));
+        char* end = nullptr;
+        std::strtod(token.c_str(), &end);
+        if (end != token.c_str() + token.size()) {
+          throw InputError(file + ": line " + std::to_string(line_no) + " (byte " +
+                           std::to_string(row_start) + "): \"" + Printable(token) +
+                           "\" is not a number");
+        }
+        blank = false;
+        ++count;
+        k = e;
+      }
+      if (blank) continue;
+      if (row >= points) {
+        throw InputError(file + ": line " + std::to_string(line_no) + ": more than the " +
+                         std::to_string(points) + " points of the header");
+      }
+      if (count != values_per_point) {
+        throw InputError(file + ": line " + std::to_string(line_no) + " (point " +
+                         std::to_string(row) + "): expected " +
+                         std::to_string(values_per_point) + " values, got " +
+                         std::to_string(count) + ": \"" + Printable(text) + "\"");
+      }
+      ++row;
+    }
+    if (row != points) {
+      throw InputError(file + ": truncated: the header declares " + std::to_string(points) +
+                       " points, the data has " + std::to_string(row) + " rows");
+    }
+  } else if (format != "binary_compressed") {
+    throw InputError(file + ": unknown PCD DATA format \"" + Printable(format) + "\"");
   }
 }
 

@@ -4,9 +4,11 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <sstream>
 
 #include "tangle/scenes/json_reader.h"
 #include "tangle/scenes/io.h"
+#include "tangle/scenes/limits.h"
 
 namespace tangle {
 namespace {
@@ -243,6 +245,25 @@ SceneSpec SceneSpecFromJsonText(const std::string& text, const std::string& sour
   SceneSpecFields(v, spec);
   r.Finish();
   spec.Validate(source_name + ": ");
+  // The preset is part of the spec: an unknown one is this file's error, found before any
+  // simulation, and the sensor must be in range of the bin (else the frame holds no point).
+  SensorSpec sensor;
+  try {
+    sensor = LoadSensorPreset(spec.sensor.preset);
+  } catch (const InputError& e) {
+    detail::FailAt(source_name, "/sensor/preset", e.what());
+  }
+  const Vec3 half(0.5 * spec.bin.length_m, 0.5 * spec.bin.width_m, 0.5 * spec.bin.height_m);
+  const Vec3 centre(0.0, 0.0, half.z());
+  const Vec3 outside = ((spec.sensor.position_m - centre).cwiseAbs() - half).cwiseMax(0.0);
+  if (outside.norm() > sensor.max_range_m) {
+    std::ostringstream os;
+    os << "the sensor at [" << spec.sensor.position_m.x() << ", " << spec.sensor.position_m.y()
+       << ", " << spec.sensor.position_m.z() << "] m is " << outside.norm()
+       << " m from the bin, beyond the max_range_m " << sensor.max_range_m << " m of preset \""
+       << Printable(spec.sensor.preset) << "\"";
+    detail::FailAt(source_name, "/sensor/position_m", os.str());
+  }
   return spec;
 }
 
@@ -302,8 +323,8 @@ SensorSpec LoadSensorPreset(const std::string& name_or_path) {
     if (!fs::exists(path)) {
       std::string known;
       for (const auto& n : SensorPresetNames()) known += (known.empty() ? "" : ", ") + n;
-      throw InputError("sensor preset \"" + name_or_path + "\" is unknown (known: " + known +
-                       ")");
+      throw InputError("sensor preset \"" + Printable(name_or_path) + "\" is unknown (known: " +
+                       known + "; or give a path ending in .json)");
     }
   }
   return SensorSpecFromJsonText(ReadFile(path), path.string());

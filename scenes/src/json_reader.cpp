@@ -4,6 +4,8 @@
 #include <limits>
 #include <sstream>
 
+#include "tangle/scenes/limits.h"
+
 namespace tangle::detail {
 
 Json ParseJson(const std::string& text, const std::string& source) {
@@ -23,8 +25,42 @@ Json ParseJson(const std::string& text, const std::string& source) {
     std::string what = e.what();
     const auto pos = what.find("syntax error");
     if (pos != std::string::npos) what = what.substr(pos);
+    // nlohmann quotes the bytes it last read, which may be anything a file holds; the rest
+    // of its message is plain ASCII.
+    const auto last = what.find("last read: '");
+    if (last != std::string::npos) {
+      const std::size_t start = last + 12;
+      const std::size_t end = what.rfind('\'');
+      if (end != std::string::npos && end >= start) {
+        what = what.substr(0, start) + Printable(what.substr(start, end - start)) +
+               what.substr(end);
+      }
+    }
     throw InputError(source + ": line " + std::to_string(line) + ", column " +
                      std::to_string(col) + ": malformed JSON: " + what);
+  } catch (const Json::out_of_range& e) {
+    // A number beyond double (1e999): nlohmann names the token but not where it is.
+    std::string what = e.what();
+    std::string token;
+    const auto q0 = what.find('\'');
+    const auto q1 = what.rfind('\'');
+    if (q0 != std::string::npos && q1 > q0) token = what.substr(q0 + 1, q1 - q0 - 1);
+    std::string where;
+    const auto at = token.empty() ? std::string::npos : text.find(token);
+    if (at != std::string::npos) {
+      std::size_t line = 1, col = 1;
+      for (std::size_t i = 0; i < at; ++i) {
+        if (text[i] == '\n') {
+          ++line;
+          col = 1;
+        } else {
+          ++col;
+        }
+      }
+      where = "line " + std::to_string(line) + ", column " + std::to_string(col) + ": ";
+    }
+    throw InputError(source + ": " + where + "number " + Printable(token) +
+                     " is out of the range of a double");
   }
 }
 
@@ -42,8 +78,7 @@ ObjectReader::ObjectReader(const Json& object, std::string source, std::string p
 
 void ObjectReader::Fail(const std::string& key, const std::string& expected,
                         const Json& value) const {
-  std::string shown = value.dump();
-  if (shown.size() > 60) shown = shown.substr(0, 57) + "...";
+  const std::string shown = Printable(value.dump(), 57);
   FailAt(source_, PointerOf(key), "expected " + expected + ", got " + shown);
 }
 

@@ -11,6 +11,7 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
+#include "tangle/scenes/limits.h"
 
 namespace tangle {
 
@@ -86,7 +87,7 @@ class Parser {
   [[noreturn]] void Fail(int line, const std::string& what, const std::string& got) const {
     throw InputError(source_ + ":" + std::to_string(line) + ": " + what + ", got " + got);
   }
-  static std::string Quote(std::string_view s) { return "\"" + std::string(s) + "\""; }
+  static std::string Quote(std::string_view s) { return "\"" + Printable(s) + "\""; }
 
   // The next non-blank line, or a "file ends" error saying what was expected there.
   const Line& Next(const std::string& expected) {
@@ -169,8 +170,12 @@ TubeTruth Parser::ParseTube(int index, int count, std::set<long long>* tube_ids)
   std::map<long long, int> line_of;   // file node id -> line number (for duplicate messages)
   bool have_radius = false;
   auto check_radius = [&](const Line& line, double r, std::size_t field) {
-    if (!(r > 0.0)) Fail(line.number, "radius (field " + std::to_string(field + 1) +
-                                          ") must be positive", Num(r));
+    if (!(r > 0.0) || r > kMaxTubeRadius_m) {
+      Fail(line.number,
+           "radius (field " + std::to_string(field + 1) + ") must be in (0, " +
+               Num(kMaxTubeRadius_m) + "] m (limits.h)",
+           Num(r));
+    }
     if (!have_radius) {
       g.radius_m = r;
       have_radius = true;
@@ -188,6 +193,12 @@ TubeTruth Parser::ParseTube(int index, int count, std::set<long long>* tube_ids)
     ExpectFields(line, kNodeFields, what + " \"<id> <x> <y> <z> <radius>\"");
     const long long id = Int(line, 0, "node id");
     const Vec3 p(Real(line, 1, "x"), Real(line, 2, "y"), Real(line, 3, "z"));
+    if (p.cwiseAbs().maxCoeff() > kMaxCoordinate_m) {
+      Fail(line.number,
+           "node coordinates (fields 2-4) must be within +-" + Num(kMaxCoordinate_m) +
+               " m (limits.h)",
+           Quote(line.text));
+    }
     check_radius(line, Real(line, 4, "sphere radius"), 4);
     if (const auto it = line_of.find(id); it != line_of.end()) {
       Fail(line.number,
@@ -294,8 +305,11 @@ GroundTruth Parser::Parse() {
   const Line& count_line = Next("the tube count");
   ExpectFields(count_line, 1, "the first line (the number of tubes)");
   const long long count = Int(count_line, 0, "number of tubes");
-  if (count < 1) Fail(count_line.number, "the number of tubes must be >= 1",
-                      std::to_string(count));
+  if (count < 1 || count > kMaxTubeCount) {
+    Fail(count_line.number,
+         "the number of tubes must be in [1, " + std::to_string(kMaxTubeCount) + "]",
+         std::to_string(count));
+  }
   std::set<long long> tube_ids;
   for (long long t = 0; t < count; ++t) {
     if (next_ >= lines_.size()) {

@@ -7,6 +7,7 @@
 #include "tangle/scenes/capture.h"
 #include "tangle/scenes/cloud.h"
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/limits.h"
 #include "tangle/scenes/scene_spec.h"
 #include "tangle/scenes/sensor.h"
 
@@ -29,29 +30,57 @@ void NonNegative(const std::string& where, const std::string& field, double v) {
 void Probability(const std::string& where, const std::string& field, double v) {
   if (!std::isfinite(v) || v < 0.0 || v > 1.0) Fail(where, field, v, "expected a value in [0, 1]");
 }
+// Positive and at most `max` (a size bound of limits.h, named in the message).
+void Bounded(const std::string& where, const std::string& field, double v, double max) {
+  if (!std::isfinite(v) || v <= 0.0 || v > max) {
+    std::ostringstream os;
+    os << "expected a finite value in (0, " << max << "] (limits.h)";
+    Fail(where, field, v, os.str());
+  }
+}
+void CountAtMost(const std::string& where, const std::string& field, int v, int max) {
+  if (v > max) {
+    Fail(where, field, v, "expected at most " + std::to_string(max) + " (limits.h)");
+  }
+}
+void Coordinates(const std::string& where, const std::string& field, const Vec3& v) {
+  if (!v.allFinite() || v.cwiseAbs().maxCoeff() > kMaxCoordinate_m) {
+    std::ostringstream os;
+    os << where << "/" << field << ": expected finite coordinates within +-" << kMaxCoordinate_m
+       << " m (limits.h), got [" << v.x() << ", " << v.y() << ", " << v.z() << "]";
+    throw InputError(os.str());
+  }
+}
 void Angle(const std::string& where, const std::string& field, double v) {
   if (!std::isfinite(v) || v < 0.0 || v >= M_PI) {
     Fail(where, field, v, "expected an angle in [0, pi) rad, i.e. [0°, 180°)");
   }
 }
 
+// Bounds of the generators' own counts and steps; with the limits of limits.h they keep a
+// tube below kMaxTubeNodes nodes and a settle below a few minutes.
+constexpr int kMaxSegmentsOrBends = 1000;
+constexpr double kMinChordError_m = 1e-6;
+constexpr double kMaxSimulatedTime_s = 600.0;
+constexpr int kMaxRetries = 100;
+
 }  // namespace
 
 void Bin::Validate(const std::string& where) const {
-  Positive(where, "length_m", length_m);
-  Positive(where, "width_m", width_m);
-  Positive(where, "height_m", height_m);
-  Positive(where, "wall_thickness_m", wall_thickness_m);
-  Positive(where, "floor_thickness_m", floor_thickness_m);
+  Bounded(where, "length_m", length_m, kMaxBinSize_m);
+  Bounded(where, "width_m", width_m, kMaxBinSize_m);
+  Bounded(where, "height_m", height_m, kMaxBinSize_m);
+  Bounded(where, "wall_thickness_m", wall_thickness_m, kMaxBinSize_m);
+  Bounded(where, "floor_thickness_m", floor_thickness_m, kMaxBinSize_m);
 }
 
 void CameraIntrinsics::Validate(const std::string& where) const {
-  constexpr int kMaxResolution = 16384;
-  if (width < 1 || width > kMaxResolution) {
-    Fail(where, "width", width, "expected a resolution in [1, 16384] px");
-  }
-  if (height < 1 || height > kMaxResolution) {
-    Fail(where, "height", height, "expected a resolution in [1, 16384] px");
+  const std::string range = "expected a resolution in [1, " + std::to_string(kMaxImageSide_px) + "] px";
+  if (width < 1 || width > kMaxImageSide_px) Fail(where, "width", width, range);
+  if (height < 1 || height > kMaxImageSide_px) Fail(where, "height", height, range);
+  if (static_cast<std::size_t>(width) * static_cast<std::size_t>(height) > kMaxImagePixels) {
+    Fail(where, "height", height,
+         "expected width x height <= " + std::to_string(kMaxImagePixels) + " px (limits.h)");
   }
   Positive(where, "fx", fx);
   Positive(where, "fy", fy);
@@ -86,6 +115,7 @@ void SensorSpec::Validate(const std::string& where) const {
   if (!T_world_camera.matrix().allFinite()) {
     throw InputError(where + "/T_world_camera: must be finite");
   }
+  Coordinates(where, "T_world_camera", T_world_camera.translation());
   const Mat3 R = T_world_camera.linear();
   if (!((R.transpose() * R - Mat3::Identity()).norm() < 1e-6) || !(R.determinant() > 0.0)) {
     throw InputError(where + "/T_world_camera: rotation part is not a proper rotation");
@@ -94,8 +124,11 @@ void SensorSpec::Validate(const std::string& where) const {
     throw InputError(where + "/T_camera_projector: must be finite");
   }
   Positive(where, "min_range_m", min_range_m);
-  if (!std::isfinite(max_range_m) || max_range_m <= min_range_m) {
-    Fail(where, "max_range_m", max_range_m, "expected a finite value > min_range_m");
+  if (!std::isfinite(max_range_m) || max_range_m <= min_range_m ||
+      max_range_m > kMaxSensorRange_m) {
+    std::ostringstream os;
+    os << "expected a value > min_range_m and <= " << kMaxSensorRange_m << " m (limits.h)";
+    Fail(where, "max_range_m", max_range_m, os.str());
   }
   noise.Validate(where + "/noise");
 }
@@ -103,16 +136,17 @@ void SensorSpec::Validate(const std::string& where) const {
 void SceneSpec::Validate(const std::string& where) const {
   bin.Validate(where + "/bin");
   const std::string t = where + "/tubes";
-  if (tubes.count < 1 || tubes.count > 1000) {
-    Fail(t, "count", tubes.count, "expected a tube count in [1, 1000]");
+  if (tubes.count < 1 || tubes.count > kMaxTubeCount) {
+    Fail(t, "count", tubes.count,
+         "expected a tube count in [1, " + std::to_string(kMaxTubeCount) + "]");
   }
   if (tubes.generator != "chain" && tubes.generator != "bent" && tubes.generator != "tree" &&
       tubes.generator != "mesh") {
     throw InputError(t + "/generator: expected one of chain, bent, tree, mesh, got \"" +
                      tubes.generator + "\"");
   }
-  Positive(t, "radius_m", tubes.radius_m);
-  Positive(t, "length_m", tubes.length_m);
+  Bounded(t, "radius_m", tubes.radius_m, kMaxTubeRadius_m);
+  Bounded(t, "length_m", tubes.length_m, kMaxTubeLength_m);
   if (tubes.length_m <= 2.0 * tubes.radius_m) {
     Fail(t, "length_m", tubes.length_m, "expected a length greater than the diameter");
   }
@@ -122,7 +156,8 @@ void SceneSpec::Validate(const std::string& where) const {
   if (c.max_segments < c.min_segments) {
     Fail(ct, "max_segments", c.max_segments, "expected >= min_segments");
   }
-  Positive(ct, "min_segment_length_m", c.min_segment_length_m);
+  CountAtMost(ct, "max_segments", c.max_segments, kMaxSegmentsOrBends);
+  Bounded(ct, "min_segment_length_m", c.min_segment_length_m, kMaxTubeLength_m);
   if (tubes.generator == "chain" && c.min_segment_length_m * c.max_segments > tubes.length_m) {
     std::ostringstream os;
     os << ct << "/min_segment_length_m: " << c.min_segment_length_m << " m x max_segments "
@@ -138,19 +173,25 @@ void SceneSpec::Validate(const std::string& where) const {
   const std::string bt = t + "/bent";
   if (b.min_bends < 0) Fail(bt, "min_bends", b.min_bends, "expected >= 0");
   if (b.max_bends < b.min_bends) Fail(bt, "max_bends", b.max_bends, "expected >= min_bends");
+  CountAtMost(bt, "max_bends", b.max_bends, kMaxSegmentsOrBends);
   Angle(bt, "min_bend_rad", b.min_bend_rad);
   Angle(bt, "max_bend_rad", b.max_bend_rad);
   if (b.max_bend_rad < b.min_bend_rad) {
     Fail(bt, "max_bend_rad", b.max_bend_rad, "expected >= min_bend_rad");
   }
-  Positive(bt, "bend_radius_m", b.bend_radius_m);
-  Positive(bt, "min_run_length_m", b.min_run_length_m);
-  Positive(bt, "max_chord_error_m", b.max_chord_error_m);
+  Bounded(bt, "bend_radius_m", b.bend_radius_m, kMaxTubeLength_m);
+  Bounded(bt, "min_run_length_m", b.min_run_length_m, kMaxTubeLength_m);
+  Bounded(bt, "max_chord_error_m", b.max_chord_error_m, kMaxTubeRadius_m);
+  if (b.max_chord_error_m < kMinChordError_m) {
+    Fail(bt, "max_chord_error_m", b.max_chord_error_m,
+         "expected >= 1e-6 m (finer arcs would need millions of nodes)");
+  }
   const auto& tr = tubes.tree;
   const std::string tt = t + "/tree";
   if (tr.branches < 0) Fail(tt, "branches", tr.branches, "expected >= 0");
-  Positive(tt, "branch_length_m", tr.branch_length_m);
-  Positive(tt, "min_segment_length_m", tr.min_segment_length_m);
+  CountAtMost(tt, "branches", tr.branches, kMaxSegmentsOrBends);
+  Bounded(tt, "branch_length_m", tr.branch_length_m, kMaxTubeLength_m);
+  Bounded(tt, "min_segment_length_m", tr.min_segment_length_m, kMaxTubeLength_m);
   Angle(tt, "min_bend_rad", tr.min_bend_rad);
   Angle(tt, "max_bend_rad", tr.max_bend_rad);
   Angle(tt, "min_branch_angle_rad", tr.min_branch_angle_rad);
@@ -170,17 +211,23 @@ void SceneSpec::Validate(const std::string& where) const {
   if (!std::isfinite(p.rate_hz) || p.rate_hz < 60.0 || p.rate_hz > 10000.0) {
     Fail(pt, "rate_hz", p.rate_hz, "expected a step rate in [60, 10000] Hz");
   }
-  Positive(pt, "time_limit_s", p.time_limit_s);
+  Bounded(pt, "time_limit_s", p.time_limit_s, kMaxSimulatedTime_s);
   Positive(pt, "settle_linear_m_s", p.settle_linear_m_s);
   Positive(pt, "settle_angular_rad_s", p.settle_angular_rad_s);
   Positive(pt, "max_penetration_m", p.max_penetration_m);
   if (p.max_retries < 0) Fail(pt, "max_retries", p.max_retries, "expected >= 0");
+  CountAtMost(pt, "max_retries", p.max_retries, kMaxRetries);
   if (p.waves < 1) Fail(pt, "waves", p.waves, "expected >= 1");
+  CountAtMost(pt, "waves", p.waves, kMaxTubeCount);
   NonNegative(pt, "drop_height_m", p.drop_height_m);
+  if (p.drop_height_m > kMaxBinSize_m) {
+    Fail(pt, "drop_height_m", p.drop_height_m, "expected <= 10 m (limits.h)");
+  }
   const std::string st = where + "/sensor";
   if (sensor.preset.empty()) throw InputError(st + "/preset: must name a sensor preset");
-  if (!sensor.position_m.allFinite()) throw InputError(st + "/position_m: must be finite");
-  if (!sensor.look_at_m.allFinite()) throw InputError(st + "/look_at_m: must be finite");
+  Coordinates(st, "position_m", sensor.position_m);
+  Coordinates(st, "look_at_m", sensor.look_at_m);
+  if (!sensor.up_hint.allFinite()) throw InputError(st + "/up_hint: must be finite");
   if (!((sensor.position_m - sensor.look_at_m).norm() > 1e-6)) {
     throw InputError(st + "/look_at_m: must differ from position_m");
   }

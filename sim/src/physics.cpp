@@ -10,6 +10,7 @@
 #include <limits>
 #include <memory>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 
 #include "tangle/scenes/error.h"
@@ -545,6 +546,7 @@ SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
 
   SettleResult result;
   std::string notes;
+  bool passed = false;
   for (int attempt = 0; attempt <= params.max_retries; ++attempt) {
     Rng rng(SubSeed(seed, kSeedPlacement, static_cast<std::uint64_t>(attempt)));
     World world(bin, params);
@@ -584,11 +586,19 @@ SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
     result.report.retries = attempt;
     if (failure.empty()) {
       result.report.note = notes;
+      passed = true;
       break;
     }
     notes += (notes.empty() ? "" : "; ") + std::string("attempt ") + std::to_string(attempt) +
              " re-dropped: " + failure;
     result.report.note = notes;
+  }
+  // A pile that never passed its checks (non-finite poses, tubes lost, deep contacts) is no
+  // scene: a runtime failure, so that nothing is written.
+  if (!passed) {
+    throw std::runtime_error("settle failed: none of the " +
+                             std::to_string(params.max_retries + 1) +
+                             " drops passed the checks (" + notes + ")");
   }
   result.report.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();

@@ -33,7 +33,12 @@ SensorSpec ResolveSensor(const SceneSpec& spec) {
 void ValidateSceneSpec(const SceneSpec& spec, const std::string& where) {
   spec.Validate(where);
   ValidateTubeSpec(spec.tubes, spec.bin, where + "/tubes");
-  const SensorSpec sensor = ResolveSensor(spec);
+  SensorSpec sensor;
+  try {
+    sensor = ResolveSensor(spec);
+  } catch (const InputError& e) {
+    throw InputError(where + "/sensor/preset: " + e.what());
+  }
   sensor.Validate(where + "/sensor");
   ValidateSensorPose(sensor, spec.bin, where + "/sensor");
 }
@@ -112,6 +117,7 @@ void WriteSceneFolder(const std::filesystem::path& dir, const GeneratedScene& sc
   try {
     WriteFileAtomic(tmp / "spec.json", SceneSpecToJsonText(scene.spec));
     WriteFileAtomic(tmp / "truth.json", GroundTruthToJsonText(scene.truth));
+    for (const auto& [name, bytes] : outputs.extra_files) WriteFileAtomic(tmp / name, bytes);
     const Cloud cloud = CloudFromCapture(scene.capture);
     const Capture& c = scene.capture;
     // The writers are independent; run them side by side (output bytes do not depend on it).

@@ -17,6 +17,7 @@
 #include <string>
 
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/limits.h"
 #include "tangle/scenes/random.h"
 
 namespace tangle {
@@ -1326,6 +1327,21 @@ void ValidateSensorPose(const SensorSpec& sensor, const Bin& bin, const std::str
   }
   if (!sensor.T_camera_projector.matrix().allFinite()) {
     throw InputError(where + ".T_camera_projector: not finite");
+  }
+  const Vec3 eye = T.translation();
+  if (eye.cwiseAbs().maxCoeff() > kMaxCoordinate_m) {
+    std::ostringstream os;
+    os << field << ": the camera at " << Vec3Text(eye) << " m is beyond +-" << kMaxCoordinate_m
+       << " m (limits.h)";
+    throw InputError(os.str());
+  }
+  // Embree's rays need finite, moderate origins, and a bin out of range gives no point.
+  const Vec3 half(0.5 * bin.length_m, 0.5 * bin.width_m, 0.5 * bin.height_m);
+  const Vec3 outside = ((eye - Vec3(0.0, 0.0, half.z())).cwiseAbs() - half).cwiseMax(0.0);
+  if (outside.norm() > sensor.max_range_m) {
+    throw InputError(field + ": the camera at " + Vec3Text(eye) + " m is " +
+                     std::to_string(outside.norm()) + " m from the bin, beyond max_range_m " +
+                     std::to_string(sensor.max_range_m) + " m");
   }
   const CameraIntrinsics& in = sensor.intrinsics;
   const Pose T_camera_world = T.inverse();

@@ -97,8 +97,11 @@ TEST_F(CliBadInput, OutputFolderNotWritable) {
 }
 
 TEST_F(CliBadInput, BadFlagsAreUsageErrors) {
-  EXPECT_EQ(Run("generate --no-such-flag").exit_code, 2);
-  EXPECT_EQ(Run("frobnicate").exit_code, 2);
+  for (const char* args : {"generate --no-such-flag", "frobnicate", "generate paper_bin_1"}) {
+    const auto r = Run(args);
+    EXPECT_EQ(r.exit_code, 2) << args;
+    EXPECT_EQ(test::LineCount(r.err), 1) << args << ": " << r.err;
+  }
   ExpectBadInput(Run("generate paper_bin_1 --seed -3 -o " + out_.string()), "--seed");
 }
 

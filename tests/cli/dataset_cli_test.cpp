@@ -9,6 +9,7 @@
 
 #include <fcntl.h>
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <cstdlib>
@@ -28,24 +29,39 @@ using Json = nlohmann::json;
 
 struct RunResult {
   int exit_code = -1;
-  std::string output;  // stdout + stderr
+  std::string output;  // stdout then stderr
+  std::string err;     // stderr alone
 };
+
+std::string ReadAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 RunResult RunTangle(const std::string& args) {
   static int counter = 0;
-  const fs::path log = fs::temp_directory_path() /
-                       ("tangle_dataset_test_" + std::to_string(::getpid()) + "_" +
-                        std::to_string(counter++) + ".log");
-  const std::string cmd = std::string(TANGLE_CLI) + " " + args + " > " + log.string() + " 2>&1";
+  const std::string stem = (fs::temp_directory_path() / ("tangle_dataset_test_" + std::to_string(::getpid()) +
+                                                         "_" + std::to_string(counter++)))
+                               .string();
+  const std::string cmd = std::string(TANGLE_CLI) + " " + args + " > " + stem + ".out 2> " +
+                          stem + ".err";
   const int status = std::system(cmd.c_str());
   RunResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.output = ss.str();
-  fs::remove(log);
+  r.err = ReadAll(stem + ".err");
+  r.output = ReadAll(stem + ".out") + r.err;
+  fs::remove(stem + ".out");
+  fs::remove(stem + ".err");
   return r;
+}
+
+// Lines in `s` (a trailing newline does not start one).
+int Lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n + (!s.empty() && s.back() != '\n');
 }
 
 std::string Slurp(const fs::path& p) {
@@ -210,22 +226,26 @@ TEST_F(DatasetCli, BadShardCountAndFoldersAreInputErrors) {
     const RunResult r =
         RunTangle("dataset paper_bin_1 --count 2 --shard " + shard + " -o " + (root_ / "x").string());
     EXPECT_EQ(r.exit_code, 2) << shard << ": " << r.output;
+    EXPECT_EQ(Lines(r.err), 1) << r.err;
     EXPECT_NE(r.output.find("--shard \"" + shard + "\""), std::string::npos) << r.output;
   }
   EXPECT_FALSE(fs::exists(root_ / "x" / "manifest.json"));
 
   const RunResult count = RunTangle("dataset paper_bin_1 --count 0 -o " + (root_ / "y").string());
   EXPECT_EQ(count.exit_code, 2);
+  EXPECT_EQ(Lines(count.err), 1) << count.err;
   EXPECT_NE(count.output.find("--count"), std::string::npos) << count.output;
 
   const RunResult outputs =
       RunTangle("dataset paper_bin_1 --count 1 --outputs pcd,jpg -o " + (root_ / "y").string());
   EXPECT_EQ(outputs.exit_code, 2);
+  EXPECT_EQ(Lines(outputs.err), 1) << outputs.err;
   EXPECT_NE(outputs.output.find("\"jpg\""), std::string::npos) << outputs.output;
 
   // /sys refuses new files and folders even for root.
   const RunResult sys = RunTangle("dataset paper_bin_1 --count 1 -o /sys/tangle_dataset_test");
   EXPECT_EQ(sys.exit_code, 2) << sys.output;
+  EXPECT_EQ(Lines(sys.err), 1) << sys.err;
   EXPECT_NE(sys.output.find("/sys/tangle_dataset_test"), std::string::npos) << sys.output;
 
   // Another spec into the same folder is refused, naming both.
@@ -233,6 +253,7 @@ TEST_F(DatasetCli, BadShardCountAndFoldersAreInputErrors) {
   ASSERT_EQ(RunTangle("dataset paper_bin_1 --count 1 -q --outputs none -o " + d.string()).exit_code, 0);
   const RunResult mixed = RunTangle("dataset paper_bin_2 --count 1 --outputs none -o " + d.string());
   EXPECT_EQ(mixed.exit_code, 2);
+  EXPECT_EQ(Lines(mixed.err), 1) << mixed.err;
   EXPECT_NE(mixed.output.find("paper_bin_1"), std::string::npos) << mixed.output;
   EXPECT_NE(mixed.output.find("another output folder"), std::string::npos) << mixed.output;
 }
@@ -285,8 +306,24 @@ TEST_F(DatasetCli, BopExportHasPosesInMillimetresAndAmodalMasks) {
     EXPECT_GT(i0["visib_fract"].get<double>(), 0.95) << i0.dump();
     EXPECT_LE(i0["visib_fract"].get<double>(), 1.0);
     EXPECT_LE(i0["px_count_visib"], i0["px_count_all"]);
-    EXPECT_GE(i0["bbox_visib"][0], i0["bbox_obj"][0]);
-    EXPECT_GE(i0["bbox_visib"][1], i0["bbox_obj"][1]);
+    // Boxes are [x, y, width, height]: the visible box inside the amodal one at both
+    // corners, both inside the image, and each large enough for the pixels it counts.
+    const int ox = i0["bbox_obj"][0], oy = i0["bbox_obj"][1], ow = i0["bbox_obj"][2],
+              oh = i0["bbox_obj"][3];
+    const int vx = i0["bbox_visib"][0], vy = i0["bbox_visib"][1], vw = i0["bbox_visib"][2],
+              vh = i0["bbox_visib"][3];
+    EXPECT_GE(vx, ox);
+    EXPECT_GE(vy, oy);
+    EXPECT_LE(vx + vw, ox + ow);
+    EXPECT_LE(vy + vh, oy + oh);
+    EXPECT_GE(ox, 0);
+    EXPECT_GE(oy, 0);
+    EXPECT_LE(ox + ow, cam[im]["cam_K"][2].get<double>() * 2 + 1);  // width = 2 cx + 1
+    EXPECT_LE(oy + oh, cam[im]["cam_K"][5].get<double>() * 2 + 1);
+    EXPECT_GE(static_cast<double>(vw) * vh, i0["px_count_visib"].get<double>());
+    EXPECT_GE(static_cast<double>(ow) * oh, i0["px_count_all"].get<double>());
+    // A 50 cm tube seen from 85 cm (1 cm ~ 32 px): even bent double, its box is > 200 px long.
+    EXPECT_GT(std::max(ow, oh), 200);
     EXPECT_TRUE(fs::exists(s / "mask" / ("00000" + im + "_000000.png")));
     EXPECT_TRUE(fs::exists(s / "mask_visib" / ("00000" + im + "_000000.png")));
     EXPECT_EQ(Slurp(s / "depth" / ("00000" + im + ".png")),
@@ -297,6 +334,7 @@ TEST_F(DatasetCli, BopExportHasPosesInMillimetresAndAmodalMasks) {
   ASSERT_EQ(RunTangle("dataset paper_bin_1 --count 1 -q --outputs none -o " + bare.string()).exit_code, 0);
   const RunResult no_png = RunTangle("dataset export-bop " + bare.string() + " -o " + (root_ / "b2").string());
   EXPECT_EQ(no_png.exit_code, 2);
+  EXPECT_EQ(Lines(no_png.err), 1) << no_png.err;
   EXPECT_NE(no_png.output.find("depth.png"), std::string::npos) << no_png.output;
 }
 

@@ -82,6 +82,7 @@ class ImportLeaoCli : public ::testing::Test {
                              (dir_.path() / "work" / "out").string() + "'",
                          dir_.path() / "err.txt");
     EXPECT_EQ(r.status, 2) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one stderr line: " << r.err;
     EXPECT_THAT(r.err, HasSubstr(file.string() + ":" + std::to_string(line) + ": "));
     EXPECT_THAT(r.err, HasSubstr(what));
     EXPECT_TRUE(Entries(dir_.path() / "work").empty());
@@ -143,6 +144,7 @@ TEST_F(ImportLeaoCli, UnknownSensorPresetWritesNothing) {
                            (dir_.path() / "work" / "out").string() + "' --sensor no-such-sensor",
                        dir_.path() / "err.txt");
   EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one stderr line: " << r.err;
   EXPECT_THAT(r.err, HasSubstr("no-such-sensor"));
   EXPECT_TRUE(Entries(dir_.path() / "work").empty());
 }

@@ -17,23 +17,39 @@ namespace fs = std::filesystem;
 
 struct RunResult {
   int exit_code = -1;
-  std::string output;
+  std::string output;  // stdout then stderr
+  std::string err;     // stderr alone
 };
+
+std::string ReadAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 RunResult RunTangle(const std::string& args) {
   static int counter = 0;
-  const fs::path log = fs::temp_directory_path() / ("tangle_sweep_test_" + std::to_string(::getpid()) +
-                                                    "_" + std::to_string(counter++) + ".log");
-  const int status =
-      std::system((std::string(TANGLE_CLI) + " " + args + " > " + log.string() + " 2>&1").c_str());
+  const std::string stem = (fs::temp_directory_path() / ("tangle_sweep_test_" + std::to_string(::getpid()) +
+                                                         "_" + std::to_string(counter++)))
+                               .string();
+  const std::string cmd = std::string(TANGLE_CLI) + " " + args + " > " + stem + ".out 2> " +
+                          stem + ".err";
+  const int status = std::system(cmd.c_str());
   RunResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.output = ss.str();
-  fs::remove(log);
+  r.err = ReadAll(stem + ".err");
+  r.output = ReadAll(stem + ".out") + r.err;
+  fs::remove(stem + ".out");
+  fs::remove(stem + ".err");
   return r;
+}
+
+// Lines in `s` (a trailing newline does not start one).
+int Lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n + (!s.empty() && s.back() != '\n');
 }
 
 std::vector<std::vector<std::string>> ReadCsv(const fs::path& p) {
@@ -98,6 +114,13 @@ TEST_F(SweepCli, NoiseSweepWritesOneRowPerPointAndSceneAndPlots) {
   EXPECT_EQ(rows[1][Column(h, "seed")], rows[2][Column(h, "seed")]);
   EXPECT_EQ(rows[1][Column(h, "sigma_ref_m")], "0");
   EXPECT_EQ(rows[2][Column(h, "sigma_ref_m")], "0.003");
+  // Micro-recall falls as noise grows. The README's noise sweep (paper pipeline, 5 tubes):
+  // exact without noise, none found from 4x the Zivid noise; 0.003 m is 10x. Half is a wide
+  // margin for a single one-tube scene.
+  const double exact = std::stod(rows[1][Column(h, "micro_recall")]);
+  const double noisy = std::stod(rows[2][Column(h, "micro_recall")]);
+  EXPECT_GT(exact, 0.8);
+  EXPECT_LT(noisy, 0.5 * exact);
 
   const auto summary = ReadCsv(out / "sweep_summary.csv");
   ASSERT_EQ(summary.size(), 3u);
@@ -136,6 +159,7 @@ TEST_F(SweepCli, BadSweepFilesNameFileKeyAndValue) {
     Write(file, cases[i].text);
     const RunResult r = RunTangle("sweep " + (root_ / file).string() + " -o " + (root_ / "o").string());
     EXPECT_EQ(r.exit_code, 2) << cases[i].text << "\n" << r.output;
+    EXPECT_EQ(Lines(r.err), 1) << r.err;
     EXPECT_NE(r.output.find(file), std::string::npos) << r.output;
     for (const auto& e : cases[i].expect) {
       EXPECT_NE(r.output.find(e), std::string::npos) << "expected '" << e << "' in: " << r.output;
@@ -151,6 +175,7 @@ TEST_F(SweepCli, BadSweepFilesNameFileKeyAndValue) {
     const RunResult r = RunTangle("sweep " + entry.path().string() + " --threads -1 -o " +
                                   (root_ / "o2").string());
     EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_EQ(Lines(r.err), 1) << r.err;
     EXPECT_NE(r.output.find("--threads"), std::string::npos) << entry.path() << ": " << r.output;
   }
   EXPECT_GE(shipped, 4);  // noise, noise_organized, tube_count, noise_resolution

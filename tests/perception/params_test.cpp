@@ -2,7 +2,6 @@
 // them, JSON round trip, and bad files rejected with the key and value named.
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -55,11 +54,10 @@ TEST(PaperParams, DefaultsAreValidAndPaperValues) {
 TEST(PaperParams, ParamsFileEqualsDefaults) {
   const std::string expected = PaperParamsToJsonText(PaperParams{});
   const auto path = std::filesystem::path(TANGLE_SOURCE_DIR) / "perception/params/paper.json";
-  if (std::getenv("TANGLE_UPDATE_GOLDEN") != nullptr) {
-    std::ofstream(path) << expected;
-  }
+  // The test only reads: the file is rewritten by a separate program, never by a test.
   EXPECT_EQ(ReadText(path), expected)
-      << "regenerate with TANGLE_UPDATE_GOLDEN=1 tangle_perception_tests --gtest_filter=*ParamsFile*";
+      << "regenerate with: cmake --build build --target tangle_update_params && "
+         "build/tools/tangle_update_params";
   EXPECT_EQ(DefaultPaperParamsPath(), path);
 }
 

@@ -17,6 +17,15 @@ std::filesystem::path ResolveSpecPath(const std::string& name_or_path);
 /// Reads and validates a spec (by path or built-in name); sets *spec_dir to its folder.
 SceneSpec LoadSpec(const std::string& name_or_path, std::filesystem::path* spec_dir = nullptr);
 
+/// Applies the --seed and --sensor flags (empty: not given) to a spec read from `spec_path`
+/// and checks all of it before anything is simulated or written: a bad flag is named as the
+/// flag, anything else as the spec file and field.
+void ApplyAndValidate(SceneSpec* spec, const std::filesystem::path& spec_path,
+                      const std::string& seed, const std::string& sensor);
+
+/// Checks that `path` can become an output file (-o FILE): not a folder, its folder exists.
+void CheckOutputFile(const std::filesystem::path& path, const std::string& flag);
+
 /// The default scene of `tangle run`, `generate` and the Quick start.
 constexpr const char* kDefaultSpec = "paper_bin_10";
 

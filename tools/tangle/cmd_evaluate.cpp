@@ -4,6 +4,7 @@
 #include <memory>
 #include <string>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/scenes/io.h"
@@ -22,6 +23,7 @@ void RunEvaluate(const EvaluateOptions& o) {
   const fs::path scene_dir = o.scene_dir;
   const fs::path tubes = o.tubes.empty() ? scene_dir / "tubes.json" : fs::path(o.tubes);
   const fs::path output = o.output.empty() ? scene_dir / "metrics.json" : fs::path(o.output);
+  if (!o.output.empty()) CheckOutputFile(output, "-o");
   const SceneMetrics metrics = EvaluateSceneFolder(scene_dir, tubes);
   WriteFileAtomic(output, MetricsToJson(metrics));
   if (!o.quiet) {

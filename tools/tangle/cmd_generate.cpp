@@ -53,11 +53,10 @@ void AddGenerateCommand(CLI::App& app) {
   cmd->add_option("--seed", opt->seed, "override the spec's seed");
   cmd->add_option("--sensor", opt->sensor, "override the spec's sensor preset (name or file)");
   cmd->callback([opt] {
-    std::filesystem::path spec_dir;
-    SceneSpec spec = LoadSpec(opt->spec, &spec_dir);
-    if (!opt->seed.empty()) spec.seed = ParseSeed(opt->seed, "--seed");
-    if (!opt->sensor.empty()) spec.sensor.preset = opt->sensor;
-    GeneratedScene scene = GenerateScene(spec, spec_dir);
+    const std::filesystem::path spec_path = ResolveSpecPath(opt->spec);
+    SceneSpec spec = ReadSceneSpec(spec_path);
+    ApplyAndValidate(&spec, spec_path, opt->seed, opt->sensor);
+    GeneratedScene scene = GenerateScene(spec, spec_path.parent_path());
     const auto t = std::chrono::steady_clock::now();
     WriteSceneFolder(opt->out, scene);
     scene.times.write_s =

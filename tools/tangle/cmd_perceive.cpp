@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/perception/tubes_io.h"
@@ -40,16 +41,26 @@ std::filesystem::path ResolveCloud(const std::filesystem::path& p) {
 void RunPerceive(const PerceiveOptions& opt) {
   CloudReadOptions read;
   read.units = ParseUnits(opt.units, "--units");
+  CheckOutputFile(opt.out, "-o");
+  if (!opt.segments.empty()) CheckOutputFile(opt.segments, "--segments");
+  if (!opt.cylinders.empty()) CheckOutputFile(opt.cylinders, "--cylinders");
   std::string warning;
   read.warning = &warning;
   const std::filesystem::path cloud_path = ResolveCloud(opt.cloud);
-  const Cloud cloud = ReadCloud(cloud_path, read);
-  if (!warning.empty() && !opt.quiet) std::cerr << "tangle: warning: " << warning << "\n";
   const auto pipeline = MakePipeline(opt.pipeline, opt.params);
-  const PerceptionResult result = pipeline->Run(cloud);
+  const Cloud cloud = ReadCloud(cloud_path, read);
+  PerceptionResult result;
+  try {
+    result = pipeline->Run(cloud);
+  } catch (const InputError& e) {
+    // The pipeline knows no file names; the cloud it could not perceive is this one.
+    throw InputError(cloud_path.string() + ": " + e.what());
+  }
   WriteTubesJson(opt.out, result, pipeline->ParamsJson());
   if (!opt.segments.empty()) WriteSegmentsPly(opt.segments, cloud, result);
   if (!opt.cylinders.empty()) WriteCylindersPly(opt.cylinders, result);
+  // Only now: a failing run prints its one error line and nothing else.
+  if (!warning.empty() && !opt.quiet) std::cerr << "tangle: warning: " << warning << "\n";
   if (opt.quiet) return;
 
   const PerceptionSummary& s = result.summary;

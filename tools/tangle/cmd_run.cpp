@@ -34,35 +34,38 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--pipeline", opt->pipeline, "perception pipeline (default: paper)");
   cmd->add_option("--params", opt->params, "perception parameter file (JSON)");
   cmd->callback([opt] {
-    std::filesystem::path spec_dir;
-    SceneSpec spec = LoadSpec(opt->spec, &spec_dir);
-    if (!opt->seed.empty()) spec.seed = ParseSeed(opt->seed, "--seed");
-    if (!opt->sensor.empty()) spec.sensor.preset = opt->sensor;
+    const std::filesystem::path spec_path = ResolveSpecPath(opt->spec);
+    SceneSpec spec = ReadSceneSpec(spec_path);
+    ApplyAndValidate(&spec, spec_path, opt->seed, opt->sensor);
     const auto pipeline = MakePipeline(opt->pipeline, opt->params);  // bad flags fail first
     const std::filesystem::path out =
         opt->out.empty() ? std::filesystem::path("out") / spec.name : std::filesystem::path(opt->out);
-    std::error_code ec;
-    std::filesystem::create_directories(out.parent_path().empty() ? "." : out.parent_path(), ec);
 
     std::printf("tangle run: %s (seed %llu), %d tubes, sensor %s, pipeline %s\n",
                 spec.name.c_str(), static_cast<unsigned long long>(spec.seed), spec.tubes.count,
                 spec.sensor.preset.c_str(), pipeline->Name().c_str());
-    GeneratedScene scene = GenerateScene(spec, spec_dir);
-    auto t = std::chrono::steady_clock::now();
-    WriteSceneFolder(out, scene);
+    std::fflush(stdout);
+    GeneratedScene scene = GenerateScene(spec, spec_path.parent_path());
+
+    // Perceive the cloud that is written (in memory: bit-identical to cloud.pcd), then write
+    // the scene folder with tubes.json and metrics.json in one rename: a run that fails
+    // anywhere leaves an existing folder as it was.
+    const Cloud cloud = CloudFromCapture(scene.capture);
+    const PerceptionResult result = pipeline->Run(cloud);
+    const SceneMetrics m = Evaluate(scene.truth, cloud, result);
+    SceneOutputs outputs;
+    outputs.extra_files = {{"tubes.json", TubesToJsonText(result, pipeline->ParamsJson())},
+                           {"metrics.json", MetricsToJson(m)}};
+    std::error_code ec;
+    std::filesystem::create_directories(out.parent_path().empty() ? "." : out.parent_path(), ec);
+    const auto t = std::chrono::steady_clock::now();
+    WriteSceneFolder(out, scene, outputs);
     scene.times.write_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
     std::printf("simulate: generate %.3f s, settle %.3f s (%s, %d retries), render %.3f s, "
                 "write %.3f s\n",
                 scene.times.generate_s, scene.times.settle_s,
                 scene.truth.settle.settled ? "asleep" : "time limit", scene.truth.settle.retries,
                 scene.times.render_s, scene.times.write_s);
-
-    // Perceive the same cloud that was written (in memory: bit-identical to cloud.pcd).
-    const Cloud cloud = CloudFromCapture(scene.capture);
-    const PerceptionResult result = pipeline->Run(cloud);
-    WriteTubesJson(out / "tubes.json", result, pipeline->ParamsJson());
-    const SceneMetrics m = Evaluate(scene.truth, cloud, result);
-    WriteFileAtomic(out / "metrics.json", MetricsToJson(m));
 
     const auto& s = result.summary;
     auto mm = [](double v) { return std::isfinite(v) ? v * 1000.0 : NAN; };

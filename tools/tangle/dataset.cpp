@@ -159,7 +159,7 @@ ShardSpec ParseShard(const std::string& text, const std::string& flag) {
 SceneOutputs ParseOutputs(const std::string& text, const std::string& flag) {
   const std::string t = Trim(text);
   if (t == "all" || t.empty()) return SceneOutputs{};
-  SceneOutputs o{false, false, false, false};
+  SceneOutputs o{false, false, false, false, {}};
   if (t == "none" || t == "truth") return o;
   std::stringstream ss(t);
   std::string item;

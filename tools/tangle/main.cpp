@@ -24,7 +24,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::Success& e) {
     return app.exit(e);  // --help, --version
   } catch (const CLI::ParseError& e) {
-    app.exit(e);
+    // One line, as for every other bad input (CLI11's own message adds a second).
+    std::cerr << "tangle: error: " << e.what() << " (see --help)\n";
     return 2;
   } catch (const tangle::InputError& e) {
     std::cerr << "tangle: error: " << e.what() << "\n";

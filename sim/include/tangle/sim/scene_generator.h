@@ -3,6 +3,8 @@
 // truth (DESIGN §2), and write the scene folder (DESIGN §7).
 #include <filesystem>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "tangle/scenes/capture.h"
 #include "tangle/scenes/ground_truth.h"
@@ -47,6 +49,9 @@ struct SceneOutputs {
   bool pcd = true;
   bool pngs = true;
   bool glb = true;
+  /// More files written into the same folder in the same rename (name, bytes), e.g. the
+  /// tubes.json and metrics.json of `tangle run`, so a failing rerun loses nothing.
+  std::vector<std::pair<std::string, std::string>> extra_files;
 };
 
 /// Writes spec.json, truth.json, cloud.ply, cloud.pcd, depth.png, depth_exact.png,
