@@ -63,6 +63,7 @@ constexpr int kMaxSegmentsOrBends = 1000;
 constexpr double kMinChordError_m = 1e-6;
 constexpr double kMaxSimulatedTime_s = 600.0;
 constexpr int kMaxRetries = 100;
+constexpr double kMaxDropHeight_m = 10.0;
 
 }  // namespace
 
@@ -220,8 +221,8 @@ void SceneSpec::Validate(const std::string& where) const {
   if (p.waves < 1) Fail(pt, "waves", p.waves, "expected >= 1");
   CountAtMost(pt, "waves", p.waves, kMaxTubeCount);
   NonNegative(pt, "drop_height_m", p.drop_height_m);
-  if (p.drop_height_m > kMaxBinSize_m) {
-    Fail(pt, "drop_height_m", p.drop_height_m, "expected <= 10 m (limits.h)");
+  if (p.drop_height_m > kMaxDropHeight_m) {
+    Fail(pt, "drop_height_m", p.drop_height_m, "expected <= 10 m");
   }
   const std::string st = where + "/sensor";
   if (sensor.preset.empty()) throw InputError(st + "/preset: must name a sensor preset");

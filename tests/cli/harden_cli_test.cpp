@@ -69,7 +69,7 @@ bool PrintableAscii(const std::string& s) {
 }
 
 // One tiny scene (2 tubes, small sensor) with tubes.json from the organized pipeline, made
-// once for the suite by `tangle run` and copied by the tests that change it.
+// once by `tangle run` and copied by the tests that change it.
 class Harden : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -79,11 +79,6 @@ class Harden : public ::testing::Test {
     fs::create_directories(*root_);
     test::WriteText(*root_ / "small.json", kSmallSensor);
     test::WriteText(*root_ / "tiny.json", TinySpec());
-    const auto r = test::RunCli("run " + Quoted(*root_ / "tiny.json") +
-                                    " --pipeline organized -o " + Quoted(*root_ / "scene"),
-                                *root_);
-    ASSERT_EQ(r.exit_code, 0) << r.err;
-    ASSERT_EQ(r.err, "");
   }
   static void TearDownTestSuite() {
     std::error_code ec;
@@ -94,7 +89,18 @@ class Harden : public ::testing::Test {
     return R"({"name": "tiny", "seed": 7, "tubes": {"count": 2}, )" + extra +
            R"("sensor": {"preset": ")" + (*root_ / "small.json").string() + R"("}})";
   }
-  static fs::path Scene() { return *root_ / "scene"; }
+  // Made on first use: ctest runs every test in a process of its own, and most need none.
+  static fs::path Scene() {
+    const fs::path scene = *root_ / "scene";
+    if (!fs::exists(scene / "metrics.json")) {
+      const auto r = test::RunCli("run " + Quoted(*root_ / "tiny.json") +
+                                      " --pipeline organized -o " + Quoted(scene),
+                                  *root_);
+      EXPECT_EQ(r.exit_code, 0) << r.err;
+      EXPECT_EQ(r.err, "");
+    }
+    return scene;
+  }
 
   test::CliResult Run(const std::string& args) { return test::RunCli(args, dir_.path()); }
 
@@ -272,7 +278,8 @@ TEST_F(Harden, PcdUnknownTypeAndBadAsciiRows) {
 TEST_F(Harden, PerceiveIntoAnExistingFolder) {
   // Was: exit 1, "cannot rename into place: Is a directory", after the whole perception.
   fs::create_directories(dir_ / "folder");
-  const auto r = Run("perceive " + Quoted(Scene()) + " -o " + Quoted(dir_ / "folder"));
+  const std::string cloud = Write("c.ply", AsciiPly("element vertex 1\n", "0 0 1\n"));
+  const auto r = Run("perceive " + cloud + " -o " + Quoted(dir_ / "folder"));
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_EQ(test::LineCount(r.err), 1) << r.err;
   EXPECT_THAT(r.err, HasSubstr("-o " + (dir_ / "folder").string() + ": is a folder"));

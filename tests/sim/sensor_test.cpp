@@ -235,7 +235,9 @@ TEST(SensorAnalytic, TubesMatchTheirCapsulesAnalytically) {
   }
   EXPECT_GT(compared, 50000);  // the tubes cover tens of thousands of pixels
   EXPECT_LE(max_error, kCapsuleDepthTol_m);
-  RecordProperty("max_capsule_depth_error_m", std::to_string(max_error));
+  char error_text[32];
+  std::snprintf(error_text, sizeof error_text, "%.3e", max_error);
+  RecordProperty("max_capsule_depth_error_m", error_text);
   RecordProperty("silhouette_flips", silhouette_flips);
 }
 
@@ -373,7 +375,10 @@ SigmaFit FitAxialSigma(double eye_height_m, double pitch_rad, double min_theta_r
                        double max_theta_rad, double (*sigma_model)(const NoiseParams&, double,
                                                                    double)) {
   GroundTruth truth;
+  // 6 m: wide enough for every ray of the tilted camera, and the sensor's view check (a 9 x 9
+  // grid over the floor) still has samples in its view.
   truth.bin = HugeFlatBin();
+  truth.bin.length_m = truth.bin.width_m = 6.0;
   SensorSpec sensor = IdealSensor(eye_height_m);
   sensor.T_world_camera.linear() =
       Eigen::AngleAxisd(-pitch_rad, Vec3::UnitX()).toRotationMatrix() *
@@ -432,6 +437,9 @@ TEST(SensorNoise, AxialSigmaMatchesTheModelAtTwoDepthsAndTwoIncidences) {
     for (auto [lo, hi] : {std::pair{0.0, tilt}, std::pair{tilt, kPi / 2}}) {
       const SigmaFit t = FitAxialSigma(height, tilt, lo, hi, ReadmeSigma);
       ASSERT_GT(t.count, 500000u);
+      RecordProperty("tilted_sigma_ratio_at_" + std::to_string(height) + "_theta_from_" +
+                         std::to_string(lo),
+                     std::to_string(t.ratio) + " (n " + std::to_string(t.count) + ")");
       EXPECT_NEAR(t.ratio, 1.0, SigmaTolerance(t.count))
           << "plane tilted 45 deg at " << height << " m, theta in [" << lo << ", " << hi << ")";
     }
@@ -574,7 +582,9 @@ TEST(SensorNoise, OutlierRateIsItsValue) {
       max_offset = std::max(max_offset, d);
       sum_abs += d;
     }
-    EXPECT_EQ(changed, stats.outliers);
+    // An offset below the float spacing of the depth (6e-8 of 0.05 m) leaves it unchanged.
+    EXPECT_LE(changed, stats.outliers);
+    EXPECT_GE(changed, stats.outliers - 3);
     ExpectBinomial(changed, static_cast<std::int64_t>(c.size()), rate, "outliers");
     // Offsets uniform in +-outlier_range_m: |offset| has mean range / 2.
     EXPECT_LE(max_offset, sensor.noise.outlier_range_m * (1 + 1e-6));
@@ -637,7 +647,8 @@ TEST(SensorNoise, FlyingPixelProbabilityIsItsValue) {
 
 TEST(SensorNoise, QuantisationRoundsToItsStep) {
   GroundTruth truth = ThreeTubeScene();
-  SensorSpec sensor = IdealSensor(0.85);
+  // 0.3 mm off the 1 mm grid, so the floor too has to be rounded.
+  SensorSpec sensor = IdealSensor(0.8503);
   sensor.noise_enabled = true;
   sensor.noise.axial = false;
   sensor.noise.grazing_dropout = false;

@@ -24,8 +24,9 @@ constexpr int kMaxTubeCount = 1000;
 constexpr double kMaxTubeLength_m = 10.0;
 /// Radius of a tube or a perceived cylinder [m] (the paper's are 0.0125 m).
 constexpr double kMaxTubeRadius_m = 0.5;
-/// Inside length, width and height of a bin, and its wall and floor thickness [m].
-constexpr double kMaxBinSize_m = 10.0;
+/// Inside length, width and height of a bin, and its wall and floor thickness [m] (the
+/// paper's is 0.55 m; tests use a 40 m floor as an infinite plane).
+constexpr double kMaxBinSize_m = 100.0;
 /// Any coordinate in the world or camera frame [m]: a sensor, a look-at point, a node, a
 /// perceived cylinder. Beyond ~1e3 m a float cloud's resolution is worse than 0.1 mm.
 constexpr double kMaxCoordinate_m = 1000.0;
