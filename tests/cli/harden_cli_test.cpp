@@ -194,8 +194,12 @@ TEST_F(Harden, JsonNumberBeyondDouble) {
 
 TEST_F(Harden, UnknownSensorPresetNamesTheFileOrTheFlag) {
   ExpectBadSpec(R"({"sensor": {"preset": "kinect"}})", {"/sensor/preset", "\"kinect\""});
-  ExpectBadInput("generate paper_bin_1 --sensor kinect2 -o " + out_.string(),
-                 {"--sensor", "\"kinect2\" is unknown"});
+  for (const std::string& cmd :
+       std::vector<std::string>{"generate paper_bin_1", "run paper_bin_1",
+                                "import-leao " + Quoted(kLeao / "A3" / "1.txt")}) {
+    ExpectBadInput(cmd + " --sensor kinect2 -o " + out_.string(),
+                   {"--sensor: sensor preset \"kinect2\" is unknown"});
+  }
 }
 
 TEST_F(Harden, RawBytesAreEscapedAndCut) {
@@ -399,6 +403,9 @@ TEST_F(Harden, EvaluateReproducesTheMetricsOfRun) {
 
 TEST_F(Harden, RenderOfARunsTruthGivesItsFrameAgain) {
   // The same truth, sensor and noise seed as `run` used give the same cloud bytes.
+  ExpectBadInput("render " + Quoted(Scene() / "truth.json") + " --sensor kinect2 -o " +
+                     out_.string(),
+                 {"--sensor: sensor preset \"kinect2\" is unknown"});
   const auto r = Run("render " + Quoted(Scene() / "truth.json") + " -o " + out_.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err, "");

@@ -46,14 +46,18 @@ void ApplyAndValidate(SceneSpec* spec, const std::filesystem::path& spec_path,
                       const std::string& seed, const std::string& sensor) {
   if (!seed.empty()) spec->seed = ParseSeed(seed, "--seed");
   if (!sensor.empty()) {
-    try {
-      LoadSensorPreset(sensor);
-    } catch (const InputError& e) {
-      throw InputError(std::string("--sensor: ") + e.what());
-    }
+    LoadSensorFlag(sensor);
     spec->sensor.preset = sensor;
   }
   ValidateSceneSpec(*spec, spec_path.string() + ": ");
+}
+
+SensorSpec LoadSensorFlag(const std::string& value, const std::string& flag) {
+  try {
+    return LoadSensorPreset(value);
+  } catch (const InputError& e) {
+    throw InputError(flag + ": " + e.what());
+  }
 }
 
 void CheckOutputFile(const std::filesystem::path& path, const std::string& flag) {

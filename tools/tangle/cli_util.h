@@ -4,6 +4,7 @@
 #include <string>
 
 #include "tangle/scenes/scene_spec.h"
+#include "tangle/scenes/sensor.h"
 
 namespace tangle::cli {
 
@@ -22,6 +23,9 @@ SceneSpec LoadSpec(const std::string& name_or_path, std::filesystem::path* spec_
 /// flag, anything else as the spec file and field.
 void ApplyAndValidate(SceneSpec* spec, const std::filesystem::path& spec_path,
                       const std::string& seed, const std::string& sensor);
+
+/// LoadSensorPreset for a flag's value; errors name the flag.
+SensorSpec LoadSensorFlag(const std::string& value, const std::string& flag = "--sensor");
 
 /// Checks that `path` can become an output file (-o FILE): not a folder, its folder exists.
 void CheckOutputFile(const std::filesystem::path& path, const std::string& flag);

@@ -86,7 +86,7 @@ void AddRenderCommand(CLI::App& app) {
     const GroundTruth truth = ReadGroundTruth(path);
     SensorSpec sensor = truth.sensor;
     if (!opt->sensor.empty()) {
-      sensor = LoadSensorPreset(opt->sensor);
+      sensor = LoadSensorFlag(opt->sensor);
       sensor.T_world_camera = truth.sensor.T_world_camera;
     }
     GeneratedScene scene = RenderTruth(truth, sensor, ParseSeed(opt->seed, "--seed"));

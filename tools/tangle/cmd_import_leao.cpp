@@ -73,7 +73,7 @@ void AddImportLeaoCommand(CLI::App& app) {
     const std::uint64_t seed = ParseSeed(opt->seed, "--seed");
     GroundTruth truth = ReadLeaoScene(opt->file);
     truth.seed = seed;
-    const SensorSpec preset = LoadSensorPreset(opt->sensor);
+    const SensorSpec preset = LoadSensorFlag(opt->sensor);
     SensorPlacement placement = LeaoSensorPlacement(preset.name, preset.intrinsics, truth.bin);
     placement.preset = opt->sensor;
     SceneSpec spec = LeaoSceneSpec(truth, placement);
