@@ -1,10 +1,14 @@
 #include "tangle/sim/scene_generator.h"
 
+#include <signal.h>
 #include <tbb/parallel_invoke.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
+#include <cstdlib>
+#include <vector>
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
@@ -19,6 +23,35 @@ namespace {
 
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+// A process killed while writing (SIGKILL, a power cut) leaves its hidden
+// ".<name>.partial.<pid>.<n>" folder behind. The next write of the same folder removes those
+// whose process is gone on this machine; a live writer's are left alone. (".old." folders
+// stay: killed between its two renames, the old one is the only copy of the scene.)
+void RemoveStaleTemporaries(const std::filesystem::path& parent, const std::string& name) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  std::vector<fs::path> entries;
+  for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
+    entries.push_back(it->path());
+  }
+  {
+    const std::string prefix = "." + name + ".partial.";
+    for (const fs::path& path : entries) {
+      const std::string entry = path.filename().string();
+      if (entry.compare(0, prefix.size(), prefix) != 0) continue;
+      const std::string rest = entry.substr(prefix.size());
+      const std::size_t dot = rest.find('.');
+      if (dot == 0 || dot == std::string::npos) continue;
+      if (rest.find_first_not_of("0123456789") != dot) continue;
+      const long pid = std::strtol(rest.substr(0, dot).c_str(), nullptr, 10);
+      if (pid <= 0 || pid == ::getpid()) continue;
+      if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive
+      std::error_code rm;
+      fs::remove_all(path, rm);
+    }
+  }
 }
 
 }  // namespace
@@ -107,6 +140,7 @@ void WriteSceneFolder(const std::filesystem::path& dir, const GeneratedScene& sc
     throw InputError(dir.string() +
                      ": exists and is not a tangle scene folder; refusing to replace it");
   }
+  RemoveStaleTemporaries(parent, target.filename().string());
   static std::atomic<unsigned> counter{0};
   const std::string tag = std::to_string(::getpid()) + "." + std::to_string(counter++);
   const fs::path tmp = parent / ("." + target.filename().string() + ".partial." + tag);

@@ -328,6 +328,21 @@ TEST_F(Harden, EvaluateRejectsATruthWithAnExtraTube) {
 
 // ---- Leão files ----
 
+TEST_F(Harden, AKilledWritersPartialFolderIsRemovedByTheNextWrite) {
+  // What a killed import left (issue 18: 41 MB beside the target); pid 2^22 + 1 is above
+  // Linux's largest pid, so it names no live process. A live writer's stays.
+  fs::create_directories(dir_ / ".scene.partial.4194305.0" / "sub");
+  const std::string live = ".scene.partial." + std::to_string(::getpid()) + ".7";
+  fs::create_directories(dir_ / live);
+  const auto r = Run("import-leao " + Quoted(kLeao / "A3" / "1.txt") + " --sensor " +
+                     Quoted(*root_ / "small.json") + " -o " + Quoted(dir_ / "scene"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir_ / "scene" / "truth.json"));
+  EXPECT_FALSE(fs::exists(dir_ / ".scene.partial.4194305.0"));
+  EXPECT_TRUE(fs::exists(dir_ / live));
+  fs::remove_all(dir_ / live);
+}
+
 TEST_F(Harden, LeaoHugeRadiusIsRejectedAtItsLine) {
   // Was: a hang before scene.glb that left a 41 MB hidden partial folder when killed.
   std::string text = ReadFile(kLeao / "A3" / "1.txt");
