@@ -21,7 +21,6 @@ namespace tangle {
 namespace {
 
 using ::testing::HasSubstr;
-using ::testing::Not;
 using Json = nlohmann::json;
 
 const fs::path kLeao = fs::path(TANGLE_SHARED_DIR) / "datasets" / "leao2022";
