@@ -310,7 +310,7 @@ TEST_F(DatasetCli, BopExportHasPosesInMillimetresAndAmodalMasks) {
     EXPECT_LE(i0["visib_fract"].get<double>(), 1.0);
     EXPECT_LE(i0["px_count_visib"], i0["px_count_all"]);
     // Boxes are [x, y, width, height]: the visible box inside the amodal one at both
-    // corners, both inside the image, and each large enough for the pixels it counts.
+    // corners, and each large enough for the pixels it counts.
     const int ox = i0["bbox_obj"][0], oy = i0["bbox_obj"][1], ow = i0["bbox_obj"][2],
               oh = i0["bbox_obj"][3];
     const int vx = i0["bbox_visib"][0], vy = i0["bbox_visib"][1], vw = i0["bbox_visib"][2],
@@ -319,10 +319,12 @@ TEST_F(DatasetCli, BopExportHasPosesInMillimetresAndAmodalMasks) {
     EXPECT_GE(vy, oy);
     EXPECT_LE(vx + vw, ox + ow);
     EXPECT_LE(vy + vh, oy + oh);
-    EXPECT_GE(ox, 0);
-    EXPECT_GE(oy, 0);
-    EXPECT_LE(ox + ow, cam[im]["cam_K"][2].get<double>() * 2 + 1);  // width = 2 cx + 1
-    EXPECT_LE(oy + oh, cam[im]["cam_K"][5].get<double>() * 2 + 1);
+    // The amodal box may reach past the image (BOP's calc_gt_info renders it on a padded
+    // canvas); the visible one lies inside it.
+    EXPECT_GE(vx, 0);
+    EXPECT_GE(vy, 0);
+    EXPECT_LE(vx + vw, cam[im]["cam_K"][2].get<double>() * 2 + 1);  // width = 2 cx + 1
+    EXPECT_LE(vy + vh, cam[im]["cam_K"][5].get<double>() * 2 + 1);
     EXPECT_GE(static_cast<double>(vw) * vh, i0["px_count_visib"].get<double>());
     EXPECT_GE(static_cast<double>(ow) * oh, i0["px_count_all"].get<double>());
     // A 50 cm tube seen from 85 cm (1 cm ~ 32 px): even bent double, its box is > 200 px long.
