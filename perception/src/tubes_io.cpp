@@ -3,11 +3,13 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
+#include "tangle/scenes/limits.h"
 
 namespace tangle {
 
@@ -62,7 +64,8 @@ class Reader {
     out.reserve(j.size());
     for (std::size_t i = 0; i < j.size(); ++i) {
       if (!j[i].is_number_integer() || j[i].get<std::int64_t>() < 0 || j[i].get<std::int64_t>() > INT32_MAX) {
-        Fail(ptr + "/" + std::to_string(i), j[i].dump(), "expected an index >= 0");
+        Fail(ptr + "/" + std::to_string(i), Printable(j[i].dump()),
+             "expected an integer point index in [0, 2147483647]");
       }
       out.push_back(j[i].get<int>());
     }
@@ -72,6 +75,12 @@ class Reader {
  private:
   std::string source_;
 };
+
+std::string Num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
 
 // Distinct, saturated colours from the golden-angle hue sequence; deterministic.
 std::array<std::uint8_t, 3> Colour(std::size_t k) {
@@ -124,11 +133,17 @@ Cylinder ReadCylinder(const Reader& r, const nlohmann::json& cj, const std::stri
   if (!length_field("radius_m", "radius", &c.radius_m)) {
     r.Fail(cp + "/radius_m", "(missing)", "required (or radius, in the file's units)");
   }
-  if (!(c.radius_m > 0)) r.Fail(cp + "/radius_m", std::to_string(c.radius_m), "must be > 0");
+  if (!(c.radius_m > 0) || c.radius_m > kMaxTubeRadius_m) {
+    r.Fail(cp + "/radius_m", Num(c.radius_m),
+           "expected a radius in (0, " + Num(kMaxTubeRadius_m) + "] m (limits.h)");
+  }
   const bool ends = has("end0") && has("end1");
   double length = 0;
   const bool has_length = length_field("length_m", "length", &length);
-  if (has_length && length < 0) r.Fail(cp + "/length_m", std::to_string(length), "must be >= 0");
+  if (has_length && !(length >= 0 && length <= kMaxTubeLength_m)) {
+    r.Fail(cp + "/length_m", Num(length),
+           "expected a length in [0, " + Num(kMaxTubeLength_m) + "] m (limits.h)");
+  }
   if (has("axis")) {
     c.axis = r.Vector(cj, cp, "axis");
     if (std::abs(c.axis.norm() - 1.0) > kUnitAxisTolerance) {
@@ -154,6 +169,13 @@ Cylinder ReadCylinder(const Reader& r, const nlohmann::json& cj, const std::stri
     c.length_m = length;
     c.end0 = c.centre - 0.5 * length * c.axis;
     c.end1 = c.centre + 0.5 * length * c.axis;
+  }
+  for (const auto& [key, v] : {std::pair<const char*, const Vec3&>{"centre", c.centre},
+                               {"end0", c.end0}, {"end1", c.end1}}) {
+    if (!(v.cwiseAbs().maxCoeff() <= kMaxCoordinate_m)) {
+      r.Fail(cp + "/" + key, has(key) ? cj[key].dump() : Num(v.cwiseAbs().maxCoeff()),
+             "expected coordinates within +-" + Num(kMaxCoordinate_m) + " m (limits.h)");
+    }
   }
   if (has("inlier_count")) c.inlier_count = r.Int(cj, cp, "inlier_count", 0);
   return c;

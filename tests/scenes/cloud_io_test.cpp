@@ -165,7 +165,7 @@ TEST(CloudIo, LabelOrPixelOutsideItsTypeRejected) {
               HasSubstr("l.ply: vertex 0: label -1 is not an integer in [0, 65535]"));
   test::WriteText(dir / "p.ply", header + "0 0 1 2 1e10\n");
   EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "p.ply"); }),
-              HasSubstr("p.ply: vertex 0: pixel index 1e+10 is not a non-negative integer"));
+              HasSubstr("p.ply: vertex 0: pixel index 1e+10 is not an integer in [0, 4294967295]"));
   test::WriteText(dir / "f.ply", header + "0 0 1 2.5 0\n");
   EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "f.ply"); }), HasSubstr("label 2.5 is not an integer"));
 }

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "cli_util.h"
 #include "commands.h"
 #include "external_pipeline.h"
 #include "tangle/perception/pipeline.h"
@@ -43,16 +44,23 @@ std::filesystem::path ResolveCloud(const std::filesystem::path& p) {
 void RunPerceive(const PerceiveOptions& opt) {
   CloudReadOptions read;
   read.units = ParseUnits(opt.units, "--units");
+  CheckOutputFile(opt.out, "-o");
+  if (!opt.segments.empty()) CheckOutputFile(opt.segments, "--segments");
+  if (!opt.cylinders.empty()) CheckOutputFile(opt.cylinders, "--cylinders");
   std::string warning;
   read.warning = &warning;
   const std::filesystem::path cloud_path = ResolveCloud(opt.cloud);
-  const Cloud cloud = ReadCloud(cloud_path, read);
-  if (!warning.empty() && !opt.quiet) std::cerr << "tangle: warning: " << warning << "\n";
   std::unique_ptr<Pipeline> pipeline;
+  if (opt.cmd.empty()) pipeline = MakePipeline(opt.pipeline, opt.params);
+  const Cloud cloud = ReadCloud(cloud_path, read);
   PerceptionResult result;
   if (opt.cmd.empty()) {
-    pipeline = MakePipeline(opt.pipeline, opt.params);
-    result = pipeline->Run(cloud);
+    try {
+      result = pipeline->Run(cloud);
+    } catch (const InputError& e) {
+      // The pipeline knows no file names; the cloud it could not perceive is this one.
+      throw InputError(cloud_path.string() + ": " + e.what());
+    }
   } else {
     auto external = std::make_unique<ExternalPipeline>("cmd", opt.cmd, opt.timeout_s, "--cmd");
     try {
@@ -70,6 +78,8 @@ void RunPerceive(const PerceiveOptions& opt) {
   WriteTubesJson(opt.out, result, pipeline->ParamsJson());
   if (!opt.segments.empty()) WriteSegmentsPly(opt.segments, cloud, result);
   if (!opt.cylinders.empty()) WriteCylindersPly(opt.cylinders, result);
+  // Only now: a failing run prints its one error line and nothing else.
+  if (!warning.empty() && !opt.quiet) std::cerr << "tangle: warning: " << warning << "\n";
   if (opt.quiet) return;
 
   const PerceptionSummary& s = result.summary;
