@@ -30,6 +30,9 @@ using internal::PclNormals;
 constexpr std::uint64_t kSeedSample1 = 11;
 constexpr std::uint64_t kSeedPlane = 12;
 constexpr std::uint64_t kSeedSample2 = 13;
+// A bin bottom's normals (3 mm patches of ~300 points, 0.3 mm noise) lie within ~1° of its
+// plane's normal; 10° is far outside that and well inside a tube crown's ±22°.
+constexpr double kFloorNormalTilt_rad = 10.0 * 3.14159265358979323846 / 180.0;
 
 // The working cloud between filters: each filter runs on the previous one's output (as the
 // paper chains them), and `orig` carries every point's index in the input cloud.
@@ -161,6 +164,32 @@ Work RemovePlane(const Work& w, const FilterParams& p, unsigned seed, FilteredCl
       model->selectWithinDistance(coefficients, p.plane_distance_m, inliers);
     }
   }
+  if (!inliers.empty() && coefficients.size() == 4 && coefficients.allFinite()) {
+    // A layer of tubes over a hidden floor has the tubes under it behind it; the bin bottom
+    // has only outliers behind it. Then the floor is not in view: nothing is removed.
+    Eigen::Vector4d pl = coefficients.cast<double>() / coefficients.head<3>().cast<double>().norm();
+    if (pl(3) < 0) pl = -pl;  // positive at the sensor
+    std::size_t behind = 0;
+    for (const auto& q : w.cloud->points) {
+      behind += pl.head<3>().dot(q.getVector3fMap().cast<double>()) + pl(3) < -p.plane_distance_m;
+    }
+    if (static_cast<double>(behind) > p.plane_max_behind_fraction * w.cloud->size()) {
+      out->plane_behind_points = static_cast<int>(behind);
+      return w;
+    }
+    // The crowns of tubes at one height are inliers with normals spread around the tube axes
+    // (up to ~22° at the 8 mm threshold); a floor's normals all face the sensor.
+    std::size_t tilted = 0;
+    const double cos_tilt = std::cos(kFloorNormalTilt_rad);
+    for (const auto i : inliers) {
+      const pcl::Normal& nn = w.normals->points[i];
+      tilted += std::abs(pl.x() * nn.normal_x + pl.y() * nn.normal_y + pl.z() * nn.normal_z) < cos_tilt;
+    }
+    if (static_cast<double>(tilted) > p.plane_max_tilted_fraction * inliers.size()) {
+      out->plane_tilted_inliers = static_cast<int>(tilted);
+      return w;
+    }
+  }
   if (static_cast<int>(inliers.size()) < p.plane_min_inliers) {
     throw InputError("no bin-bottom plane: the best plane has " + std::to_string(inliers.size()) +
                      " inliers of " + std::to_string(w.cloud->size()) +
@@ -197,10 +226,36 @@ Work RemovePlane(const Work& w, const FilterParams& p, unsigned seed, FilteredCl
   return Subset(w, keep);
 }
 
+// The bin known (bin_model.h): points within plane_distance_m of its floor or behind it, and
+// outside its inner footprint shrunk by plane_distance_m (walls, rim), are removed.
+Work RemoveBin(const Work& w, const BinModel& bin, const FilterParams& p, FilteredCloud* out) {
+  const Eigen::Vector4d plane = bin.FloorPlane();
+  const Eigen::Matrix4d T_bin_camera = bin.T_camera_bin.inverse();
+  const double half_l = 0.5 * bin.length_m - p.plane_distance_m;
+  const double half_w = 0.5 * bin.width_m - p.plane_distance_m;
+  pcl::Indices keep;
+  keep.reserve(w.cloud->size());
+  for (std::size_t i = 0; i < w.cloud->size(); ++i) {
+    const Eigen::Vector3d q = w.cloud->points[i].getVector3fMap().cast<double>();
+    const Eigen::Vector3d b = (T_bin_camera * q.homogeneous()).head<3>();
+    if (plane.head<3>().dot(q) + plane(3) < p.plane_distance_m) continue;
+    if (std::abs(b.x()) > half_l || std::abs(b.y()) > half_w) continue;
+    keep.push_back(static_cast<int>(i));
+  }
+  out->plane = plane;
+  out->plane_inliers = static_cast<int>(w.cloud->size() - keep.size());
+  return Subset(w, keep);
+}
+
 }  // namespace
 
 FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::uint64_t seed,
                           int threads) {
+  return FilterCloud(cloud, params, seed, threads, nullptr);
+}
+
+FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::uint64_t seed,
+                          int threads, const BinModel* bin) {
   params.Validate();
   if (cloud.empty()) throw InputError("FilterCloud: the cloud is empty");
   if (!cloud.labels.empty() && cloud.labels.size() != cloud.size()) {
@@ -265,7 +320,10 @@ FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::u
   record("radius_outlier", w.cloud->size());
   w = EstimateNormals(w, raw, params.normal_radius_m, threads);
   record("normals", w.cloud->size());
-  if (params.remove_plane) {
+  if (bin) {
+    w = RemoveBin(w, *bin, params, &out);
+    record("bin", w.cloud->size());
+  } else if (params.remove_plane) {
     w = RemovePlane(w, params, internal::PclSeed(seed, kSeedPlane), &out);
     record("plane", w.cloud->size());
   }

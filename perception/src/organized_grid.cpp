@@ -167,86 +167,188 @@ void EstimateNormals(OrganizedGrid& g, const OrganizedGridParams& params) {
   for (const CellState s : g.state) g.valid_cells += s == CellState::kValid;
 }
 
+namespace {
+
+// Flat floor cells have a local plane within this angle of the hypothesis: on a 30 mm disk
+// 0.35 mm of noise tilts the local plane by ~1°.
+constexpr double kFlatNormalTolerance_rad = 10.0 * 3.14159265358979323846 / 180.0;
+// Of the 9 disk points (the cell and 8 rim cells) at least this many must be measured: a
+// shadow or a dropout may take one rim cell, not more.
+constexpr int kMinFlatDiskPoints = 8;
+
+// The local plane of `cell` from its disk (the cell and the cells `flat_radius_m` away in the
+// 8 grid directions), when every measured disk point is within flat_tolerance_m of it.
+bool FlatDisk(const OrganizedGrid& grid, int cell, const OrganizedFloorParams& params,
+              Eigen::Vector3d* normal) {
+  const Vec3f& p0 = grid.points[cell];
+  const double spacing = grid.SpacingAt(p0.z());
+  if (!(spacing > 0)) return false;
+  const int k = std::max(1, static_cast<int>(std::lround(params.flat_radius_m / spacing)));
+  const int r = cell / grid.width, c = cell % grid.width;
+  Eigen::Vector3d pts[9];
+  int n = 0;
+  pts[n++] = p0.cast<double>();
+  for (int dr = -1; dr <= 1; ++dr) {
+    for (int dc = -1; dc <= 1; ++dc) {
+      if (dr == 0 && dc == 0) continue;
+      const int rr = r + dr * k, cc = c + dc * k;
+      if (rr < 0 || rr >= grid.height || cc < 0 || cc >= grid.width) continue;
+      const Vec3f& q = grid.points[static_cast<std::size_t>(rr) * grid.width + cc];
+      if (q.allFinite()) pts[n++] = q.cast<double>();
+    }
+  }
+  if (n < kMinFlatDiskPoints) return false;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int i = 0; i < n; ++i) mean += pts[i];
+  mean /= n;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < n; ++i) cov += (pts[i] - mean) * (pts[i] - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov);
+  const Eigen::Vector3d nrm = es.eigenvectors().col(0).normalized();
+  if (!nrm.allFinite()) return false;
+  for (int i = 0; i < n; ++i) {
+    if (std::abs(nrm.dot(pts[i] - mean)) > params.flat_tolerance_m) return false;
+  }
+  *normal = nrm;
+  return true;
+}
+
+// Removes the cells on or behind `plane` (n towards the sensor); returns how many.
+int RemoveBehindPlane(OrganizedGrid& grid, const Eigen::Vector4d& plane, double distance_m) {
+  int removed = 0;
+  for (int i = 0; i < static_cast<int>(grid.size()); ++i) {
+    if (grid.state[i] == CellState::kEmpty || grid.state[i] == CellState::kFloor) continue;
+    const double dist = plane.head<3>().dot(grid.points[i].cast<double>()) + plane(3);
+    // Everything behind the floor goes too: no tube lies under the bin.
+    if (dist < distance_m) {
+      if (grid.state[i] == CellState::kValid) --grid.valid_cells;
+      ++removed;
+      grid.state[i] = CellState::kFloor;
+    }
+  }
+  return removed;
+}
+
+}  // namespace
+
 FloorResult RemoveFloor(OrganizedGrid& grid, const OrganizedFloorParams& params,
                         std::uint64_t seed) {
   params.Validate();
   FloorResult out;
-  auto candidate = [&](int i) {
-    return grid.state[i] != CellState::kEmpty && grid.state[i] != CellState::kFloor;
-  };
   std::vector<int> valid;
   valid.reserve(grid.finite_cells);
   for (int i = 0; i < static_cast<int>(grid.size()); ++i) {
-    if (candidate(i)) valid.push_back(i);
+    if (grid.state[i] != CellState::kEmpty && grid.state[i] != CellState::kFloor) valid.push_back(i);
   }
   if (valid.size() < 3) return out;
   Rng rng(seed);
-  std::vector<Eigen::Vector3d> sample;
   const int m = std::min<int>(params.sample_count, static_cast<int>(valid.size()));
+  std::vector<Eigen::Vector3d> sample;  // every sampled cell (for the behind test)
+  std::vector<Eigen::Vector3d> flat, flat_normal;  // the flat ones and their local normals
   sample.reserve(m);
   for (int i = 0; i < m; ++i) {
     const int pick = static_cast<int>(valid.size()) > params.sample_count
                          ? valid[rng.UniformInt(0, static_cast<int>(valid.size()) - 1)]
                          : valid[i];
     sample.push_back(grid.points[pick].cast<double>());
+    Eigen::Vector3d nrm;
+    if (FlatDisk(grid, pick, params, &nrm)) {
+      flat.push_back(sample.back());
+      flat_normal.push_back(nrm);
+    }
   }
-  auto count_inliers = [&](const Eigen::Vector4d& pl, double thr, std::vector<int>* which) {
+  out.flat_sample_cells = static_cast<int>(flat.size());
+  const int min_inliers = static_cast<int>(std::ceil(params.min_inlier_fraction * m));
+  const int nf = static_cast<int>(flat.size());
+  if (nf < std::max(3, min_inliers)) return out;
+  const double cos_tol = std::cos(kFlatNormalTolerance_rad);
+  auto count_inliers = [&](const Eigen::Vector4d& pl, std::vector<int>* which) {
     int count = 0;
-    for (int i = 0; i < m; ++i) {
-      if (std::abs(pl.head<3>().dot(sample[i]) + pl(3)) < thr) {
+    for (int i = 0; i < nf; ++i) {
+      if (std::abs(pl.head<3>().dot(flat[i]) + pl(3)) < params.ransac_distance_m &&
+          std::abs(pl.head<3>().dot(flat_normal[i])) > cos_tol) {
         ++count;
         if (which) which->push_back(i);
       }
     }
     return count;
   };
+  // Sample cells more than remove_distance_m behind the plane (n towards the sensor).
+  auto count_behind = [&](Eigen::Vector4d pl) {
+    if (pl(3) < 0) pl = -pl;
+    int count = 0;
+    for (const Eigen::Vector3d& q : sample) {
+      count += pl.head<3>().dot(q) + pl(3) < -params.remove_distance_m;
+    }
+    return count;
+  };
+  const int max_behind = static_cast<int>(params.max_behind_fraction * m);
   Eigen::Vector4d best = Eigen::Vector4d::Zero();
   int best_count = 0;
   double needed = params.max_iterations;
   for (int it = 0; it < params.max_iterations && it < needed; ++it) {
-    const int a = rng.UniformInt(0, m - 1), b = rng.UniformInt(0, m - 1),
-              c = rng.UniformInt(0, m - 1);
+    const int a = rng.UniformInt(0, nf - 1), b = rng.UniformInt(0, nf - 1),
+              c = rng.UniformInt(0, nf - 1);
     if (a == b || b == c || a == c) continue;
-    Eigen::Vector3d nrm = (sample[b] - sample[a]).cross(sample[c] - sample[a]);
+    Eigen::Vector3d nrm = (flat[b] - flat[a]).cross(flat[c] - flat[a]);
     if (!(nrm.norm() > 1e-12)) continue;
     nrm.normalize();
-    const Eigen::Vector4d pl(nrm.x(), nrm.y(), nrm.z(), -nrm.dot(sample[a]));
-    const int count = count_inliers(pl, params.ransac_distance_m, nullptr);
-    if (count > best_count) {
+    const Eigen::Vector4d pl(nrm.x(), nrm.y(), nrm.z(), -nrm.dot(flat[a]));
+    const int count = count_inliers(pl, nullptr);
+    if (count > best_count && count_behind(pl) <= max_behind) {
       best_count = count;
       best = pl;
-      const double w = static_cast<double>(count) / m;
+      const double w = static_cast<double>(count) / nf;
       const double miss = 1.0 - w * w * w;
       needed = miss <= 0 ? 0 : std::log(1 - params.probability) / std::log(miss);
     }
   }
-  if (best_count < params.min_inlier_fraction * m) return out;
-  // Least squares (smallest principal axis) on the inliers, twice: the second pass reselects
-  // with the refined plane.
+  if (best_count < min_inliers) return out;
+  // Least squares (smallest principal axis) on the flat inliers, twice: the second pass
+  // reselects with the refined plane.
   for (int pass = 0; pass < 2; ++pass) {
     std::vector<int> in;
-    count_inliers(best, params.ransac_distance_m, &in);
+    count_inliers(best, &in);
     if (in.size() < 3) break;
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (const int i : in) mean += sample[i];
+    for (const int i : in) mean += flat[i];
     mean /= static_cast<double>(in.size());
     Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const int i : in) cov += (sample[i] - mean) * (sample[i] - mean).transpose();
+    for (const int i : in) cov += (flat[i] - mean) * (flat[i] - mean).transpose();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
     const Eigen::Vector3d nrm = es.eigenvectors().col(0).normalized();
     if (!nrm.allFinite()) break;
     best = Eigen::Vector4d(nrm.x(), nrm.y(), nrm.z(), -nrm.dot(mean));
   }
   if (best(3) < 0) best = -best;  // n·p + d > 0 at the sensor (origin): n points towards it
+  if (count_behind(best) > max_behind) return out;
   out.found = true;
   out.plane = best;
+  out.removed_cells = RemoveBehindPlane(grid, best, params.remove_distance_m);
+  return out;
+}
+
+FloorResult RemoveBin(OrganizedGrid& grid, const BinModel& bin, const OrganizedFloorParams& params) {
+  params.Validate();
+  FloorResult out;
+  out.found = true;
+  out.from_bin_model = true;
+  out.plane = bin.FloorPlane();
+  out.removed_cells = RemoveBehindPlane(grid, out.plane, params.remove_distance_m);
+  // The walls and everything outside the opening: cells beyond the inner faces, less the
+  // noise margin (remove_distance_m as for the floor), and below the floor were removed above.
+  const Eigen::Matrix4d T_bin_camera = bin.T_camera_bin.inverse();
+  const double half_l = 0.5 * bin.length_m - params.remove_distance_m;
+  const double half_w = 0.5 * bin.width_m - params.remove_distance_m;
   for (int i = 0; i < static_cast<int>(grid.size()); ++i) {
-    if (!candidate(i)) continue;
-    const double dist = best.head<3>().dot(grid.points[i].cast<double>()) + best(3);
-    // Everything behind the floor goes too: no tube lies under the bin.
-    if (dist < params.remove_distance_m) {
+    if (grid.state[i] == CellState::kEmpty || grid.state[i] == CellState::kFloor) continue;
+    const Eigen::Vector3d q =
+        (T_bin_camera * grid.points[i].cast<double>().homogeneous()).head<3>();
+    if (std::abs(q.x()) > half_l || std::abs(q.y()) > half_w) {
       if (grid.state[i] == CellState::kValid) --grid.valid_cells;
       ++out.removed_cells;
+      ++out.wall_cells;
       grid.state[i] = CellState::kFloor;
     }
   }

@@ -49,6 +49,9 @@ void OrganizedFloorParams::Validate() const {
   check.Positive("floor.ransac_distance_m", ransac_distance_m);
   check.Positive("floor.remove_distance_m", remove_distance_m);
   check.Probability("floor.min_inlier_fraction", min_inlier_fraction);
+  check.Positive("floor.flat_radius_m", flat_radius_m);
+  check.Positive("floor.flat_tolerance_m", flat_tolerance_m);
+  check.Probability("floor.max_behind_fraction", max_behind_fraction);
 }
 
 void OrganizedGrowingParams::Validate() const {
@@ -141,6 +144,9 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("ransac_distance_m", p.floor.ransac_distance_m);
     g.Get("remove_distance_m", p.floor.remove_distance_m);
     g.Get("min_inlier_fraction", p.floor.min_inlier_fraction);
+    g.Get("flat_radius_m", p.floor.flat_radius_m);
+    g.Get("flat_tolerance_m", p.floor.flat_tolerance_m);
+    g.Get("max_behind_fraction", p.floor.max_behind_fraction);
     g.Finish();
   }
   {
@@ -233,7 +239,10 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                 {"probability", p.floor.probability},
                 {"ransac_distance_m", p.floor.ransac_distance_m},
                 {"remove_distance_m", p.floor.remove_distance_m},
-                {"min_inlier_fraction", p.floor.min_inlier_fraction}};
+                {"min_inlier_fraction", p.floor.min_inlier_fraction},
+                {"flat_radius_m", p.floor.flat_radius_m},
+                {"flat_tolerance_m", p.floor.flat_tolerance_m},
+                {"max_behind_fraction", p.floor.max_behind_fraction}};
   j["growing"] = {{"smoothness_deg", detail::RoundedDegrees(p.growing.smoothness_rad)},
                   {"max_step_factor", p.growing.max_step_factor},
                   {"curvature_threshold", p.growing.curvature_threshold},

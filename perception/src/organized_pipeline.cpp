@@ -30,9 +30,21 @@ OrganizedPipeline::OrganizedPipeline(const OrganizedParams& params) : params_(pa
 
 std::string OrganizedPipeline::ParamsJson() const { return OrganizedParamsToJsonText(params_); }
 
-PerceptionResult OrganizedPipeline::Run(const Cloud& cloud) const { return Run(cloud, nullptr); }
+PerceptionResult OrganizedPipeline::Run(const Cloud& cloud) const {
+  return Run(cloud, nullptr, nullptr);
+}
 
 PerceptionResult OrganizedPipeline::Run(const Cloud& cloud, OrganizedDetails* details) const {
+  return Run(cloud, nullptr, details);
+}
+
+PerceptionResult OrganizedPipeline::RunInBin(const Cloud& cloud, const BinModel& bin) const {
+  return Run(cloud, &bin, nullptr);
+}
+
+PerceptionResult OrganizedPipeline::Run(const Cloud& cloud, const BinModel* bin,
+                                        OrganizedDetails* details) const {
+  if (bin) bin->Validate("bin model");
   OrganizedDetails local;
   OrganizedDetails& d = details ? *details : local;
   d = OrganizedDetails{};
@@ -41,21 +53,23 @@ PerceptionResult OrganizedPipeline::Run(const Cloud& cloud, OrganizedDetails* de
   if (cloud.IsOrganized()) {
     if (params_.threads > 0) {
       tbb::task_arena arena(params_.threads);
-      arena.execute([&] { result = RunOrganized(cloud, d); });
+      arena.execute([&] { result = RunOrganized(cloud, bin, d); });
     } else {
-      result = RunOrganized(cloud, d);
+      result = RunOrganized(cloud, bin, d);
     }
   }
   if (d.fell_back || !cloud.IsOrganized()) {
     d = OrganizedDetails{};
     d.fell_back = true;
-    result = PaperPipeline(params_.fallback).Run(cloud);
+    const PaperPipeline fallback(params_.fallback);
+    result = bin ? fallback.RunInBin(cloud, *bin) : fallback.Run(cloud);
     result.summary.pipeline = Name() + " (paper fallback: cloud not an organized pinhole image)";
   }
   return result;
 }
 
-PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, OrganizedDetails& d) const {
+PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, const BinModel* bin,
+                                                 OrganizedDetails& d) const {
   PerceptionResult result;
   PerceptionSummary& s = result.summary;
   s.pipeline = Name();
@@ -73,7 +87,10 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, OrganizedDe
   s.filter_counts.emplace_back("input", finite);
   s.filter_counts.emplace_back("grid", d.grid.finite_cells);
   // The floor first: its cells (most of the image with few tubes) then need no normal.
-  if (params_.floor.remove_floor) {
+  if (bin) {
+    d.floor = RemoveBin(d.grid, *bin, params_.floor);
+    s.filter_counts.emplace_back("bin", d.grid.finite_cells - d.floor.removed_cells);
+  } else if (params_.floor.remove_floor) {
     d.floor = RemoveFloor(d.grid, params_.floor, SubSeed(params_.seed, kSeedPerception, kSeedFloor));
     s.filter_counts.emplace_back("floor", d.grid.finite_cells - d.floor.removed_cells);
   }

@@ -21,9 +21,21 @@ PaperPipeline::PaperPipeline(const PaperParams& params) : params_(params) { para
 
 std::string PaperPipeline::ParamsJson() const { return PaperParamsToJsonText(params_); }
 
-PerceptionResult PaperPipeline::Run(const Cloud& cloud) const { return Run(cloud, nullptr); }
+PerceptionResult PaperPipeline::Run(const Cloud& cloud) const {
+  return Run(cloud, nullptr, nullptr);
+}
 
 PerceptionResult PaperPipeline::Run(const Cloud& cloud, PaperDetails* details) const {
+  return Run(cloud, nullptr, details);
+}
+
+PerceptionResult PaperPipeline::RunInBin(const Cloud& cloud, const BinModel& bin) const {
+  return Run(cloud, &bin, nullptr);
+}
+
+PerceptionResult PaperPipeline::Run(const Cloud& cloud, const BinModel* bin,
+                                    PaperDetails* details) const {
+  if (bin) bin->Validate("bin model");
   PaperDetails local;
   PaperDetails& d = details ? *details : local;
   PerceptionResult result;
@@ -31,7 +43,7 @@ PerceptionResult PaperPipeline::Run(const Cloud& cloud, PaperDetails* details) c
   s.pipeline = Name();
 
   const auto t0 = Clock::now();
-  d.filtered = FilterCloud(cloud, params_.filter, params_.seed, params_.threads);
+  d.filtered = FilterCloud(cloud, params_.filter, params_.seed, params_.threads, bin);
   const auto t1 = Clock::now();
   d.segments = SegmentRegions(d.filtered, params_.segmentation);
   const auto t2 = Clock::now();

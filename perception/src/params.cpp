@@ -40,6 +40,8 @@ void FilterParams::Validate() const {
   check.Probability("filter.plane_probability", plane_probability);
   check.Positive("filter.plane_min_inliers", plane_min_inliers);
   check.NonNegative("filter.plane_min_spread_m", plane_min_spread_m);
+  check.Probability("filter.plane_max_behind_fraction", plane_max_behind_fraction);
+  check.Probability("filter.plane_max_tilted_fraction", plane_max_tilted_fraction);
   check.Positive("filter.sample2_count", sample2_count);
   check.Positive("filter.radius2_m", radius2_m);
   check.NonNegative("filter.radius2_min_neighbors", radius2_min_neighbors);
@@ -125,6 +127,8 @@ PaperParams PaperParamsFromJsonText(const std::string& text, const std::string& 
     r.Get("plane_probability", f.plane_probability);
     r.Get("plane_min_inliers", f.plane_min_inliers);
     r.Get("plane_min_spread_m", f.plane_min_spread_m);
+    r.Get("plane_max_behind_fraction", f.plane_max_behind_fraction);
+    r.Get("plane_max_tilted_fraction", f.plane_max_tilted_fraction);
     r.Get("sample2_count", f.sample2_count);
     r.Get("radius2_m", f.radius2_m);
     r.Get("radius2_min_neighbors", f.radius2_min_neighbors);
@@ -200,6 +204,8 @@ std::string PaperParamsToJsonText(const PaperParams& p) {
                     {"plane_probability", f.plane_probability},
                     {"plane_min_inliers", f.plane_min_inliers},
                     {"plane_min_spread_m", f.plane_min_spread_m},
+                    {"plane_max_behind_fraction", f.plane_max_behind_fraction},
+                    {"plane_max_tilted_fraction", f.plane_max_tilted_fraction},
                     {"sample2_count", f.sample2_count},
                     {"radius2_m", f.radius2_m},
                     {"radius2_min_neighbors", f.radius2_min_neighbors},

@@ -25,6 +25,7 @@ struct PerceiveOptions {
   std::string units = "auto";
   std::string segments;
   std::string cylinders;
+  std::string bin;
   bool quiet = false;
 };
 
@@ -46,7 +47,8 @@ void RunPerceive(const PerceiveOptions& opt) {
   const Cloud cloud = ReadCloud(cloud_path, read);
   if (!warning.empty() && !opt.quiet) std::cerr << "tangle: warning: " << warning << "\n";
   const auto pipeline = MakePipeline(opt.pipeline, opt.params);
-  const PerceptionResult result = pipeline->Run(cloud);
+  const PerceptionResult result =
+      opt.bin.empty() ? pipeline->Run(cloud) : pipeline->RunInBin(cloud, ReadBinModel(opt.bin));
   WriteTubesJson(opt.out, result, pipeline->ParamsJson());
   if (!opt.segments.empty()) WriteSegmentsPly(opt.segments, cloud, result);
   if (!opt.cylinders.empty()) WriteCylindersPly(opt.cylinders, result);
@@ -83,6 +85,9 @@ void AddPerceiveCommand(CLI::App& app) {
   cmd->add_option("--units", opt->units, "units of the cloud: m, mm or auto (default auto)");
   cmd->add_option("--segments", opt->segments, "also write the segments as a coloured PLY");
   cmd->add_option("--cylinders", opt->cylinders, "also write the cylinders as a PLY mesh");
+  cmd->add_option("--bin", opt->bin,
+                  "bin model: a scene's truth.json or a tangle-bin JSON (pose and inside size); "
+                  "the floor and walls are then removed by geometry");
   cmd->add_flag("-q,--quiet", opt->quiet, "print nothing on success");
   cmd->callback([opt] { RunPerceive(*opt); });
 }

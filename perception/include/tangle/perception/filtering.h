@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include "tangle/perception/bin_model.h"
 #include "tangle/perception/params.h"
 #include "tangle/scenes/cloud.h"
 
@@ -25,14 +26,25 @@ struct FilteredCloud {
   /// Bin-bottom plane n·p + d = 0 (n unit) and its inlier count; zero when not removed.
   Eigen::Vector4d plane = Eigen::Vector4d::Zero();
   int plane_inliers = 0;
+  /// Points behind the best plane when it was refused as a layer of tubes over a hidden floor
+  /// (filter.plane_max_behind_fraction); 0 otherwise.
+  int plane_behind_points = 0;
+  /// Inliers whose normals tilt > 10° from the plane's when it was refused as tube crowns
+  /// (filter.plane_max_tilted_fraction); 0 otherwise.
+  int plane_tilted_inliers = 0;
 
   std::size_t size() const { return points.size(); }
 };
 
 /// Runs the filter chain. `seed` drives the samplers and RANSAC; `threads` (0 = all cores)
 /// only changes speed. Throws InputError for an empty or all-NaN cloud, no point in the depth
-/// range, and (remove_plane) no plane with at least plane_min_inliers inliers.
+/// range, and (remove_plane) no plane with at least plane_min_inliers inliers. A best plane
+/// with more than plane_max_behind_fraction of the points behind it (tubes over a hidden
+/// floor) removes nothing. With `bin` (not null) the plane removal is replaced by the bin's
+/// geometry: its floor and walls.
 FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::uint64_t seed,
                           int threads = 0);
+FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::uint64_t seed,
+                          int threads, const BinModel* bin);
 
 }  // namespace tangle

@@ -51,9 +51,23 @@ struct OrganizedFloorParams {
   /// Cells nearer the refined plane than this are floor. A tube lying on the floor has no
   /// visible point below 12.5 mm (its equator); 6 mm removes the floor and its noise.
   double remove_distance_m = 0.006;  ///< [m]
-  /// Fewer sample inliers than this fraction: no floor is removed (not an error: a cloud of
-  /// tubes without a bin, or a bin full to the brim).
-  double min_inlier_fraction = 0.05;  ///< [-]
+  /// A floor cell is locally flat: the cells about flat_radius_m away in the 8 grid
+  /// directions (the disk's rim) lie within flat_tolerance_m of the plane through them and
+  /// the cell. The crown of a tube is not: 15 mm sideways a 12.5 mm tube has dropped away
+  /// completely in at least one of the 8 directions (22.5° apart), and two touching tubes
+  /// still differ by 5 mm there. Only flat cells seed and score the RANSAC, so the top layer
+  /// of a full bin (tube crowns at one height) cannot pass for the floor.
+  double flat_radius_m = 0.015;    ///< [m]
+  /// 2 mm: six times the Zivid's depth noise at 1.3 m (0.35 mm), a third of remove_distance_m.
+  double flat_tolerance_m = 0.002;  ///< [m]
+  /// Fewer flat sample cells on the plane than this fraction of the sample: no floor is
+  /// removed (not an error: a cloud of tubes without a bin, or a full bin whose floor is
+  /// hidden). 1 % of 4000 cells = 40 cells of a 15 mm disk of free floor each.
+  double min_inlier_fraction = 0.01;  ///< [-]
+  /// A plane with more than this fraction of the sample behind it (beyond remove_distance_m)
+  /// is not the floor: nothing but outliers (2e-4 of the pixels) lies under a bin's floor,
+  /// while a layer of tubes has the tubes below it behind it.
+  double max_behind_fraction = 0.02;  ///< [-]
 
   void Validate() const;
 };

@@ -34,12 +34,15 @@ class OrganizedPipeline final : public Pipeline {
   /// cells, as input indices). Throws InputError for an empty or all-NaN cloud.
   PerceptionResult Run(const Cloud& cloud) const override;
   PerceptionResult Run(const Cloud& cloud, OrganizedDetails* details) const;
+  /// With the bin known the floor stage is RemoveBin (floor and walls by geometry).
+  PerceptionResult RunInBin(const Cloud& cloud, const BinModel& bin) const override;
+  PerceptionResult Run(const Cloud& cloud, const BinModel* bin, OrganizedDetails* details) const;
   std::string Name() const override { return "organized"; }
   std::string ParamsJson() const override;
   const OrganizedParams& params() const { return params_; }
 
  private:
-  PerceptionResult RunOrganized(const Cloud& cloud, OrganizedDetails& d) const;
+  PerceptionResult RunOrganized(const Cloud& cloud, const BinModel* bin, OrganizedDetails& d) const;
   OrganizedParams params_;
 };
 

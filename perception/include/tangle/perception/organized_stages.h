@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "tangle/perception/bin_model.h"
 #include "tangle/perception/organized_params.h"
 #include "tangle/perception/tube_joining.h"
 #include "tangle/perception/tubes.h"
@@ -68,17 +69,29 @@ OrganizedGrid BuildGrid(const Cloud& cloud, const OrganizedGridParams& params);
 /// a neighbour. Parallel over rows on the current TBB arena; the result does not depend on it.
 void EstimateNormals(OrganizedGrid& grid, const OrganizedGridParams& params);
 
-/// Stage 2: plane n·p + d = 0 (n unit, towards the sensor) of the floor, found by RANSAC on
-/// `params.sample_count` cells with a point (any state but kEmpty and kFloor) drawn with `seed`, refined by least squares on the
-/// inliers; cells less than remove_distance_m above it (or behind it) become kFloor. Returns false (and changes nothing)
-/// when no plane holds min_inlier_fraction of the sample.
+/// Stage 2: plane n·p + d = 0 (n unit, towards the sensor) of the floor. RANSAC on
+/// `params.sample_count` cells with a point (any state but kEmpty and kFloor) drawn with
+/// `seed`; only locally flat cells (a disk of flat_radius_m within flat_tolerance_m of a
+/// plane) seed and score hypotheses, and a plane with more than max_behind_fraction of the
+/// sample behind it is refused; refined by least squares on the flat inliers. Cells less than
+/// remove_distance_m above it (or behind it) become kFloor. Returns found = false (and
+/// changes nothing) when no plane holds min_inlier_fraction of the sample as flat inliers:
+/// no floor in view (a full bin) removes nothing.
 struct FloorResult {
   bool found = false;
+  bool from_bin_model = false;  ///< RemoveBin: the plane is the model's
   Eigen::Vector4d plane = Eigen::Vector4d::Zero();
-  int removed_cells = 0;  ///< cells that became kFloor
+  int removed_cells = 0;      ///< cells that became kFloor
+  int wall_cells = 0;         ///< of those, outside the bin's inner footprint (RemoveBin)
+  int flat_sample_cells = 0;  ///< RemoveFloor: sample cells with a flat disk
 };
 FloorResult RemoveFloor(OrganizedGrid& grid, const OrganizedFloorParams& params,
                         std::uint64_t seed);
+
+/// Stage 2 with the bin known: the model's floor as the plane (cells within
+/// remove_distance_m above it or behind it), and the cells outside its inner footprint
+/// shrunk by remove_distance_m (walls, rim, anything beside the bin) become kFloor.
+FloorResult RemoveBin(OrganizedGrid& grid, const BinModel& bin, const OrganizedFloorParams& params);
 
 /// Stage 4: connected regions of valid cells; two 4-neighbours are connected when both have
 /// curvature below the threshold, their normals differ by less than smoothness_rad and their

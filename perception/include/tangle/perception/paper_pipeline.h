@@ -29,6 +29,9 @@ class PaperPipeline final : public Pipeline {
   PerceptionResult Run(const Cloud& cloud) const override;
   /// Run, also returning the intermediate results (`details` may be null).
   PerceptionResult Run(const Cloud& cloud, PaperDetails* details) const;
+  /// With the bin known, its floor and walls replace the plane removal (FilterCloud).
+  PerceptionResult RunInBin(const Cloud& cloud, const BinModel& bin) const override;
+  PerceptionResult Run(const Cloud& cloud, const BinModel* bin, PaperDetails* details) const;
   std::string Name() const override { return "paper"; }
   std::string ParamsJson() const override;
   const PaperParams& params() const { return params_; }

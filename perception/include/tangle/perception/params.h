@@ -46,6 +46,15 @@ struct FilterParams {
   /// test, std ~3 mm) for the bottom and cut every tube in half; a visible bin bottom spreads
   /// over decimetres (std ~0.1 m across a 37 cm bin).
   double plane_min_spread_m = 0.02;  ///< [m]
+  /// Not in the paper either: a plane with more than this fraction of the points farther than
+  /// plane_distance_m behind it is not the bin bottom but a layer of tubes over a hidden floor
+  /// (a full bin); then nothing is removed. Under a visible bottom lie only outliers
+  /// (2e-4 of the Zivid's pixels).
+  double plane_max_behind_fraction = 0.02;  ///< [-]
+  /// ... and a plane whose inliers have more than this fraction of normals tilted by more
+  /// than 10° from its normal is the crowns of a layer of tubes (their normals spread ±22°
+  /// at the 8 mm threshold, about half of them beyond 10°), not a floor (all within ~1°).
+  double plane_max_tilted_fraction = 0.25;  ///< [-]
   /// Second random sampler and radius outlier filter (paper: "to reduce the size"). 60 k
   /// points keeps region growing and RANSAC cheap (~2 mm spacing on tubes).
   int sample2_count = 60000;

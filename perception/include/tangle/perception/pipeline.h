@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "tangle/perception/bin_model.h"
 #include "tangle/perception/tubes.h"
 #include "tangle/scenes/cloud.h"
 
@@ -20,6 +21,12 @@ class Pipeline {
   /// InputError for an empty or all-NaN cloud and for what the pipeline cannot work with
   /// (the paper pipeline: no bin-bottom plane).
   virtual PerceptionResult Run(const Cloud& cloud) const = 0;
+  /// Run with the bin known (a calibrated cell, bin_model.h): its floor and walls are removed
+  /// by geometry instead of being searched for. A pipeline without that stage ignores it.
+  virtual PerceptionResult RunInBin(const Cloud& cloud, const BinModel& bin) const {
+    (void)bin;
+    return Run(cloud);
+  }
   virtual std::string Name() const = 0;
   /// The parameters in use, as the JSON text of the pipeline's parameter file.
   virtual std::string ParamsJson() const = 0;
