@@ -364,6 +364,10 @@ void EvaluationParams::Validate(const std::string& where) const {
   if (!(explained_band_m >= 0.0) || !std::isfinite(explained_band_m)) {
     fail("explained_band_m", explained_band_m, "finite and >= 0");
   }
+  if (!(pickable_visible_fraction >= 0.0 && pickable_visible_fraction <= 1.0)) {
+    fail("pickable_visible_fraction", pickable_visible_fraction, "in [0, 1]");
+  }
+  if (top_k < 1) fail("top_k", top_k, ">= 1");
   if (!(correct_coverage > 0.0 && correct_coverage <= 1.0)) {
     fail("correct_coverage", correct_coverage, "in (0, 1]");
   }
@@ -835,6 +839,7 @@ SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& cloud, const Percep
     }
   }
   m.axis_error_mean_m = MeanSkippingNaN(axis_means);
+  ScorePickableLayer(truth, params, &m);
   m.true_positives = m.correct_count;  // each correct tube has exactly one pure perceived tube
   m.precision = perceived_count > 0 ? static_cast<double>(m.true_positives) / perceived_count : 0;
   m.recall = m.visible_tube_count > 0
@@ -900,6 +905,7 @@ std::vector<TubeCountRow> AggregateByTubeCount(const std::vector<SceneMetrics>& 
     r.recall = MeanSkippingNaN(recall);
     r.f1 = MeanSkippingNaN(f1);
     r.axis_error_mean_m = MeanSkippingNaN(axis);
+    PoolPickableLayer(scenes, &r);
     r.filtering_s = MeanSkippingNaN(filt);
     r.segmentation_s = MeanSkippingNaN(segt);
     r.fitting_s = MeanSkippingNaN(fit);

@@ -69,6 +69,12 @@ std::string MetricsToJson(const SceneMetrics& m) {
   j["merged_count"] = m.merged_count;
   j["insufficient_count"] = m.insufficient_count;
   j["not_visible_count"] = m.not_visible_count;
+  j["pickable_count"] = m.pickable_count;
+  j["pickable_correct_count"] = m.pickable_correct_count;
+  j["pickable_correct"] = Value(m.pickable_correct);
+  j["top5_count"] = m.top5_count;
+  j["top5_correct_count"] = m.top5_correct_count;
+  j["top5_correct"] = Value(m.top5_correct);
   j["perceived_tube_count"] = m.perceived_tube_count;
   j["pure_tube_count"] = m.pure_tube_count;
   j["tube_points"] = m.tube_points;
@@ -98,6 +104,7 @@ std::string MetricsToJson(const SceneMetrics& m) {
                      {"status", ToString(t.status)},
                      {"reason", ToString(t.reason)},
                      {"labelled_points", t.labelled_points},
+                     {"visible_fraction", Value(t.visible_fraction)},
                      {"visible_sections", t.visible_sections},
                      {"centreline_length_m", Value(t.centreline_length_m)},
                      {"visible_length_m", Value(t.visible_length_m)},
@@ -140,7 +147,9 @@ std::string MetricsToJson(const SceneMetrics& m) {
                  {"visible_margin_m", q.visible_margin_m},
                  {"coverage_tolerance_radii", q.coverage_tolerance_radii},
                  {"correct_coverage", q.correct_coverage},
-                 {"explained_band_m", q.explained_band_m}};
+                 {"explained_band_m", q.explained_band_m},
+                 {"pickable_visible_fraction", q.pickable_visible_fraction},
+                 {"top_k", q.top_k}};
   return j.dump(2) + "\n";
 }
 
@@ -185,6 +194,12 @@ std::string FormatMetricsTable(const SceneMetrics& m) {
            ", merged " + std::to_string(m.merged_count) + ", insufficient " +
            std::to_string(m.insufficient_count) + ", not visible " +
            std::to_string(m.not_visible_count) + ")");
+  line("pickable layer", "correct " + std::to_string(m.pickable_correct_count) + " of " +
+                             std::to_string(m.pickable_count) + " tubes with visible fraction >= " +
+                             Format("%.2f", m.params.pickable_visible_fraction) + "; top " +
+                             std::to_string(m.params.top_k) + " least occluded: " +
+                             std::to_string(m.top5_correct_count) + " of " +
+                             std::to_string(m.top5_count));
   line("perceived / pure tubes",
        std::to_string(m.perceived_tube_count) + " / " + std::to_string(m.pure_tube_count));
   line("precision / recall / F1", Format("%.3f", m.precision) + " / " +
@@ -245,7 +260,8 @@ std::string AggregateToCsv(const std::vector<TubeCountRow>& rows) {
   std::string out =
       "tube_count,scene_count,segmentation_error,length_mean_m,length_std_m,joint_tubes,correct,"
       "partial,incorrect,micro_recall,precision,recall,f1,axis_error_mean_m,filtering_s,"
-      "segmentation_s,fitting_s,joining_s,total_s\n";
+      "segmentation_s,fitting_s,joining_s,total_s,visible_correct,pickable_count,pickable_correct,"
+      "top5_correct\n";
   for (const TubeCountRow& r : rows) {
     const std::vector<double> v = {r.segmentation_error, r.length_mean_m, r.length_std_m,
                                    r.joint_tubes,        r.correct,       r.partial,
@@ -255,6 +271,9 @@ std::string AggregateToCsv(const std::vector<TubeCountRow>& rows) {
                                    r.joining_s,          r.total_s};
     out += std::to_string(r.tube_count) + "," + std::to_string(r.scene_count);
     for (const double x : v) out += "," + Csv(x);
+    for (const double x : {r.visible_correct, r.pickable_count, r.pickable_correct, r.top5_correct}) {
+      out += "," + Csv(x);
+    }
     out += "\n";
   }
   return out;

@@ -32,6 +32,7 @@ struct BenchOptions {
   int repeats = 3;
   int min_tubes = 1;
   int max_tubes = 10;
+  std::string counts;  ///< comma list of tube counts; replaces min/max when given
   std::uint64_t seed = 1;
   std::string out = "out/bench";
   std::string leao;
@@ -65,7 +66,7 @@ std::string SceneRowsToCsv(const std::vector<BenchScene>& scenes,
                            const std::vector<SceneMetrics>& metrics) {
   std::ostringstream csv;
   csv << "spec,seed,tube_count,visible,correct,partial,incorrect,missed,merged,insufficient,"
-         "perceived,micro_recall,total_s\n";
+         "perceived,micro_recall,total_s,pickable,pickable_correct,top5,top5_correct\n";
   for (std::size_t i = 0; i < metrics.size(); ++i) {
     const SceneMetrics& m = metrics[i];
     char buf[96];
@@ -73,18 +74,66 @@ std::string SceneRowsToCsv(const std::vector<BenchScene>& scenes,
     csv << m.scene_name << ',' << scenes[i].seed << ',' << m.true_tube_count << ','
         << m.visible_tube_count << ',' << m.correct_count << ',' << m.partial_count << ','
         << m.incorrect_count << ',' << m.missed_count << ',' << m.merged_count << ','
-        << m.insufficient_count << ',' << m.perceived_tube_count << ',' << buf << '\n';
+        << m.insufficient_count << ',' << m.perceived_tube_count << ',' << buf << ','
+        << m.pickable_count << ',' << m.pickable_correct_count << ',' << m.top5_count << ','
+        << m.top5_correct_count << '\n';
   }
   return csv.str();
 }
 
+// "--counts 15,20,30": positive tube counts, each once, in the order given.
+std::vector<int> ParseCounts(const std::string& text) {
+  std::vector<int> out;
+  for (const auto& item : SplitCommas(text)) {
+    std::size_t used = 0;
+    int n = 0;
+    try {
+      n = std::stoi(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != item.size() || n < 1) {
+      throw InputError("--counts: expected a comma-separated list of tube counts >= 1, got '" +
+                       item + "' in '" + text + "'");
+    }
+    if (std::find(out.begin(), out.end(), n) != out.end()) {
+      throw InputError("--counts: tube count " + item + " given twice in '" + text + "'");
+    }
+    out.push_back(n);
+  }
+  if (out.empty()) throw InputError("--counts: expected at least one tube count, got '" + text + "'");
+  return out;
+}
+
+// A bench pipeline: "NAME" runs without knowing the bin, "NAME+bin" gets the scene's bin
+// model (pose and inside size, from the ground truth) as a calibrated cell would.
+struct BenchPipeline {
+  std::string label;
+  std::unique_ptr<Pipeline> pipeline;
+  bool bin_model = false;
+};
+
+constexpr const char* kBinSuffix = "+bin";
+
+std::string BasePipelineName(const std::string& label) {
+  const std::string suffix = kBinSuffix;
+  if (label.size() > suffix.size() && label.compare(label.size() - suffix.size(), suffix.size(), suffix) == 0) {
+    return label.substr(0, label.size() - suffix.size());
+  }
+  return label;
+}
+
 /// Runs `pipeline` `repeats` times on the scene; metrics from the first run (the pipelines
-/// are deterministic), each phase time the median over the repeats.
-SceneMetrics RunScene(const Pipeline& pipeline, const BenchScene& scene, int repeats) {
+/// are deterministic), each phase time the median over the repeats. With `bin_model` the
+/// pipeline gets the scene's bin from its ground truth.
+SceneMetrics RunScene(const Pipeline& pipeline, const BenchScene& scene, int repeats,
+                      bool bin_model = false) {
   std::vector<double> filt, seg, fit, join, total;
   PerceptionResult first;
+  const BinModel bin = BinModelFromTruth(scene.truth);
   for (int r = 0; r < repeats; ++r) {
-    PerceptionResult result = pipeline.Run(scene.cloud);
+    PerceptionResult result =
+        bin_model ? pipeline.RunInBin(scene.cloud, bin) : pipeline.Run(scene.cloud);
     filt.push_back(result.summary.filtering_s);
     seg.push_back(result.summary.segmentation_s);
     fit.push_back(result.summary.fitting_s);
@@ -220,20 +269,31 @@ void RunBench(const BenchOptions& o) {
   }
   if (o.scenes < 1) throw InputError("--scenes: expected >= 1, got " + std::to_string(o.scenes));
   if (o.repeats < 1) throw InputError("--repeats: expected >= 1, got " + std::to_string(o.repeats));
-  if (o.min_tubes < 1 || o.max_tubes < o.min_tubes) {
-    throw InputError("--tubes: expected 1 <= MIN <= MAX, got " + std::to_string(o.min_tubes) +
-                     "-" + std::to_string(o.max_tubes));
+  std::vector<int> counts;
+  if (!o.counts.empty()) {
+    counts = ParseCounts(o.counts);
+  } else {
+    if (o.min_tubes < 1 || o.max_tubes < o.min_tubes) {
+      throw InputError("--tubes: expected 1 <= MIN <= MAX, got " + std::to_string(o.min_tubes) +
+                       "-" + std::to_string(o.max_tubes));
+    }
+    for (int n = o.min_tubes; n <= o.max_tubes; ++n) counts.push_back(n);
   }
   const auto names = SplitCommas(o.pipelines);
   if (names.empty()) throw InputError("--pipelines: expected a comma-separated list of names");
-  std::vector<std::unique_ptr<Pipeline>> pipelines;
-  for (const auto& n : names) pipelines.push_back(MakePipeline(n));
+  std::vector<BenchPipeline> pipelines;
+  for (const auto& n : names) {
+    const std::string base = BasePipelineName(n);
+    pipelines.push_back({n, MakePipeline(base), base != n});
+  }
 
   // Scenes first (same scenes for every pipeline), kept in memory.
   std::vector<BenchScene> scenes;
   std::vector<std::string> labels;
   const auto t0 = std::chrono::steady_clock::now();
-  for (int n = o.min_tubes; n <= o.max_tubes; ++n) {
+  std::string counts_text;
+  for (const int n : counts) {
+    counts_text += (counts_text.empty() ? "" : ",") + std::to_string(n);
     std::filesystem::path spec_dir;
     SceneSpec base = LoadSpec(o.family + "_" + std::to_string(n), &spec_dir);
     if (!o.sensor.empty()) base.sensor.preset = o.sensor;
@@ -252,7 +312,7 @@ void RunBench(const BenchOptions& o) {
   if (ec) throw InputError(o.out + ": cannot create output folder: " + ec.message());
   std::ostringstream md;
   md << "# tangle bench\n\n" << scenes.size() << " scenes (" << o.family << "_N, N = "
-     << o.min_tubes << "-" << o.max_tubes << ", " << o.scenes << " per count, sensor "
+     << counts_text << ", " << o.scenes << " per count, sensor "
      << (o.sensor.empty() ? "from the specs" : o.sensor) << "), each perceived " << o.repeats
      << " times (median time per phase). Cells: ours (paper, 5 real clouds per count, "
         "i7-8750H). Scene generation took "
@@ -262,7 +322,7 @@ void RunBench(const BenchOptions& o) {
     std::vector<SceneMetrics> metrics;
     metrics.reserve(scenes.size());
     for (std::size_t i = 0; i < scenes.size(); ++i) {
-      metrics.push_back(RunScene(*pipelines[p], scenes[i], o.repeats));
+      metrics.push_back(RunScene(*pipelines[p].pipeline, scenes[i], o.repeats, pipelines[p].bin_model));
     }
     std::fprintf(stderr, "bench: pipeline %s done\n", names[p].c_str());
     const auto rows = AggregateByTubeCount(metrics);
@@ -270,7 +330,9 @@ void RunBench(const BenchOptions& o) {
     md << "\n## Pipeline `" << names[p] << "`\n\n### Table 1: time per phase [s]\n\n"
        << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/true)
        << "\n### Table 2: accuracy\n\n"
-       << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/false);
+       << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/false)
+       << "\n### Picking: the pickable layer (visible fraction >= 0.5) and the top 5\n\n"
+       << PickingToMarkdown(rows);
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + ".csv"),
                     AggregateToCsv(rows));
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
@@ -303,7 +365,9 @@ void AddBenchCommand(CLI::App& app) {
   auto o = std::make_shared<BenchOptions>();
   auto* cmd = app.add_subcommand(
       "bench", "Regenerate the paper's Tables 1 and 2 on synthetic scenes (or Leão 2022 scenes)");
-  cmd->add_option("--pipelines", o->pipelines, "comma-separated pipeline names (default: paper)");
+  cmd->add_option("--pipelines", o->pipelines,
+                  "comma-separated pipeline names (default: paper); NAME+bin gives the pipeline "
+                  "the scene's bin model (pose and inside size from the ground truth)");
   cmd->add_option("--sensor", o->sensor,
                   "sensor preset for every scene (default: the specs'; with --leao a comma "
                   "list, default leao2022-gazebo,zivid-one-plus-l)");
@@ -313,6 +377,8 @@ void AddBenchCommand(CLI::App& app) {
   cmd->add_option("--repeats", o->repeats, "timed runs per scene (default 3)");
   cmd->add_option("--min-tubes", o->min_tubes, "smallest tube count (default 1)");
   cmd->add_option("--max-tubes", o->max_tubes, "largest tube count (default 10)");
+  cmd->add_option("--counts", o->counts,
+                  "comma-separated tube counts, e.g. 15,20,30,40 (instead of --min/--max-tubes)");
   cmd->add_option("--seed", o->seed, "base seed of the scenes (default 1)");
   cmd->add_option("-o,--out", o->out, "output folder for bench.md and CSV (default out/bench)");
   cmd->add_option("--leao", o->leao, "run the Leão 2022 scenes under this folder instead");

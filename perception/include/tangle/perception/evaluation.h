@@ -53,6 +53,12 @@ struct EvaluationParams {
   /// pipeline that subsamples is not scored on its sampling rate. 3 mm is 10 σ of the Zivid's
   /// axial noise at 0.85 m and a quarter of the tube radius.
   double explained_band_m = 0.003;
+  /// The pickable layer (issue 15): visible tubes with at least this visible fraction
+  /// (TubeTruth::visible_fraction: measured over unoccluded pixels) are the ones a picker
+  /// would go for first; half of the tube's top surface in view.
+  double pickable_visible_fraction = 0.5;
+  /// ... and the `top_k` least occluded visible tubes (highest visible fraction).
+  int top_k = 5;
 
   /// Throws InputError naming the field and value when a threshold is out of range.
   void Validate(const std::string& where = "evaluation params") const;
@@ -104,6 +110,7 @@ struct TubeMetrics {
   /// (minimum total distance); NaN when the tube is not correct or has no visible end.
   double end_error_mean_m = NAN;
   double end_error_max_m = NAN;
+  double visible_fraction = 0;      ///< TubeTruth::visible_fraction, copied
 };
 
 /// Per perceived tube.
@@ -132,6 +139,13 @@ struct SceneMetrics {
   int correct_count = 0, partial_count = 0, incorrect_count = 0;  ///< over visible tubes
   int missed_count = 0, merged_count = 0, insufficient_count = 0; ///< incorrect by reason
   int not_visible_count = 0;       ///< tubes without visible centreline (not in the above)
+  /// The pickable layer: visible tubes with visible_fraction >= pickable_visible_fraction,
+  /// how many of them are correct, and the share (NaN when there is none); the same for the
+  /// top_k visible tubes of highest visible fraction (ties: lower id first).
+  int pickable_count = 0, pickable_correct_count = 0;
+  double pickable_correct = NAN;
+  int top5_count = 0, top5_correct_count = 0;
+  double top5_correct = NAN;
   int perceived_tube_count = 0;    ///< paper Table 2: "no. of joint tubes"
   int pure_tube_count = 0;
   /// Point micro-recall (Leão 2022 style): perceived tubes are matched one-to-one to true
@@ -177,6 +191,10 @@ struct SceneMetrics {
 SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& labelled_cloud,
                       const PerceptionResult& result, const EvaluationParams& params = {});
 
+/// Fills the pickable-layer fields of `m` (and TubeMetrics::visible_fraction) from `truth`
+/// and the tube statuses already in `m`; Evaluate calls it.
+void ScorePickableLayer(const GroundTruth& truth, const EvaluationParams& params, SceneMetrics* m);
+
 /// Reads SCENE_DIR/truth.json, SCENE_DIR/cloud.pcd (else cloud.ply) and `tubes_json`
 /// (default SCENE_DIR/tubes.json), then Evaluate. Throws InputError naming a missing file.
 SceneMetrics EvaluateSceneFolder(const std::filesystem::path& scene_dir,
@@ -207,14 +225,23 @@ struct TubeCountRow {
   double micro_recall = 0;
   double precision = 0, recall = 0, f1 = 0;
   double axis_error_mean_m = NAN;   ///< mean over all correct tubes of all its scenes
+  /// Pooled over the scenes: correct pickable tubes / pickable tubes, the same for the top 5;
+  /// mean pickable tubes per scene; correct / visible tubes pooled. NaN without any.
+  double pickable_correct = NAN, top5_correct = NAN, pickable_count = 0;
+  double visible_correct = NAN;
   double filtering_s = 0, segmentation_s = 0, fitting_s = 0, joining_s = 0, total_s = 0;
 };
+/// The pooled pickable-layer columns of `row` over the scenes with its tube count.
+void PoolPickableLayer(const std::vector<SceneMetrics>& scenes, TubeCountRow* row);
 /// Rows sorted by tube count.
 std::vector<TubeCountRow> AggregateByTubeCount(const std::vector<SceneMetrics>& scenes);
 /// Paper Table 2 columns, then micro-recall and mean axis error [mm].
 std::string AggregateToMarkdown(const std::vector<TubeCountRow>& rows);
 /// Paper Table 1 (mean time per phase [s]).
 std::string TimingToMarkdown(const std::vector<TubeCountRow>& rows);
+/// The pickable layer per tube count: visible and pickable tubes, correct shares of all
+/// visible, pickable and top-5 tubes, micro-recall, total time.
+std::string PickingToMarkdown(const std::vector<TubeCountRow>& rows);
 /// Every column of TubeCountRow, SI units, empty field for NaN.
 std::string AggregateToCsv(const std::vector<TubeCountRow>& rows);
 
