@@ -187,6 +187,7 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("max_tube_length_m", p.joining.paper.max_tube_length_m);
     g.Get("visibility", p.joining.paper.visibility);
     g.Get("visibility_radius_m", p.joining.paper.visibility_radius_m);
+    g.GetDegrees("max_inflection_deg", p.joining.paper.max_inflection_rad);
     g.Get("missing_pixels_cover", p.joining.missing_pixels_cover);
     g.Get("bridge_max_gap_m", p.joining.bridge_max_gap_m);
     g.Get("bridge_min_gap_m", p.joining.bridge_min_gap_m);
@@ -271,6 +272,7 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"max_tube_length_m", p.joining.paper.max_tube_length_m},
                   {"visibility", p.joining.paper.visibility},
                   {"visibility_radius_m", p.joining.paper.visibility_radius_m},
+                  {"max_inflection_deg", detail::RoundedDegrees(p.joining.paper.max_inflection_rad)},
                   {"missing_pixels_cover", p.joining.missing_pixels_cover},
                   {"bridge_max_gap_m", p.joining.bridge_max_gap_m},
                   {"bridge_min_gap_m", p.joining.bridge_min_gap_m},

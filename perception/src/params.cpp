@@ -87,6 +87,7 @@ void JoiningParams::Validate() const {
   check.NonNegative("joining.close_distance_m", close_distance_m);
   check.Positive("joining.max_tube_length_m", max_tube_length_m);
   check.Positive("joining.visibility_radius_m", visibility_radius_m);
+  check.In("joining.max_inflection_rad", max_inflection_rad, 0.0, 3.14159265358979323846, "[0, pi]");
 }
 
 void PaperParams::Validate() const {

@@ -186,6 +186,7 @@ std::vector<JoinedTube> JoinTubes(const std::vector<Cylinder>& cylinders,
   };
   std::vector<Pair> pairs;
   const double max_angle_deg = params.max_angle_rad * kRadToDeg;
+  const double max_inflection_deg = params.max_inflection_rad * kRadToDeg;
   for (int ea = 0; ea < 2 * n; ++ea) {
     for (int eb = ea + 1; eb < 2 * n; ++eb) {
       if (ea / 2 == eb / 2) continue;  // initially every cylinder is its own tube
@@ -198,6 +199,11 @@ std::vector<JoinedTube> JoinTubes(const std::vector<Cylinder>& cylinders,
       const double angular =
           euclid < params.close_distance_m ? 0.0 : AngularDistanceDeg(a, outward(ea), b, outward(eb));
       if (angular > max_angle_deg) continue;
+      if (euclid >= params.close_distance_m && max_inflection_deg < 180.0 &&
+          angular - AngleBetweenDeg(outward(ea), -outward(eb)) > max_inflection_deg) {
+        ++st.rejected_inflection;
+        continue;
+      }
       pairs.push_back({euclid + params.angle_weight_m_per_deg * angular, euclid, ea, eb});
     }
   }

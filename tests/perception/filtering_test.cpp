@@ -124,20 +124,20 @@ TEST(FilterCloud, BadInput) {
   }
 }
 
-TEST(FilterCloud, NoPlaneIsAnErrorUnlessPlaneRemovalIsOff) {
+TEST(FilterCloud, NoFloorInViewRemovesNoTubePoints) {
   AnalyticScene scene = SmallScene(205);
   scene.floor = false;  // tubes only, as a cloud cropped to the tubes would be
   const Cloud cloud = RenderAnalyticCloud(scene);
   FilterParams p = SmallFilterParams();
-  try {
-    FilterCloud(cloud, p, 1);
-    FAIL() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("plane"), std::string::npos) << e.what();
-  }
+  // The best plane is the tube's crown, whose inlier normals tilt around the axis: it is
+  // refused (issue 15: a full bin hides its floor), and nothing is removed.
+  const FilteredCloud with_plane = FilterCloud(cloud, p, 1);
+  EXPECT_EQ(with_plane.plane_inliers, 0);
+  EXPECT_GT(with_plane.plane_tilted_inliers + with_plane.plane_behind_points, 0);
   p.remove_plane = false;
   const FilteredCloud f = FilterCloud(cloud, p, 1);
   EXPECT_GT(f.size(), 500u);
+  EXPECT_EQ(with_plane.size(), f.size());
 }
 
 TEST(PaperPipeline, MillimetreCloudWithNansGivesTheSameTubes) {

@@ -180,10 +180,17 @@ TEST_F(TubesIo, PerceiveCommand) {
   EXPECT_EQ(RunCli("perceive " + (dir_ / "missing.ply").string() + " -o " + out), 2);
   EXPECT_EQ(RunCli("perceive " + (dir_ / "cloud.ply").string() + " -o " + out + " --pipeline nope"), 2);
   EXPECT_EQ(RunCli("perceive " + (dir_ / "cloud.ply").string() + " -o " + out + " --units furlongs"), 2);
-  // No plane: the tubes alone.
+  // No floor in view (the tubes alone, or a full bin): not an error since issue 15, the
+  // plane removal removes nothing.
   scene.floor = false;
   WritePly(dir_ / "no_floor.ply", RenderAnalyticCloud(scene));
-  EXPECT_EQ(RunCli("perceive " + (dir_ / "no_floor.ply").string() + " -o " + out), 2);
+  EXPECT_EQ(RunCli("perceive " + (dir_ / "no_floor.ply").string() + " -o " + out), 0);
+  // A bad bin model: exit 2, nothing written.
+  std::ofstream(dir_ / "bad_bin.json") << R"({"format": "tangle-bin", "version": 1, "length_m": 0.5})";
+  const std::string bad_bin_out = (dir_ / "bad_bin_tubes.json").string();
+  EXPECT_EQ(RunCli("perceive " + (dir_ / "cloud.ply").string() + " -o " + bad_bin_out +
+                   " --pipeline organized --bin " + (dir_ / "bad_bin.json").string()), 2);
+  EXPECT_FALSE(fs::exists(bad_bin_out));
   // All-NaN organized cloud.
   Cloud nan_cloud;
   nan_cloud.width = 4;

@@ -119,6 +119,12 @@ struct JoiningParams {
   /// midpoint's depth: a few filtered points (~2 mm apart), well under a tube's width.
   bool visibility = true;
   double visibility_radius_m = 0.006;       ///< [m]
+  /// Not in the paper (so not in its parameter file; π = off): a pair of ends farther apart
+  /// than close_distance_m is no candidate when the sum of its two angles exceeds the turn
+  /// between the tube directions by more than this. Along any planar bend without
+  /// inflection (an arc, a straight run and an arc) the gap's chord lies between the two
+  /// tangents, so the sum equals the turn; two tubes crossing in a dense pile give an S.
+  double max_inflection_rad = 3.14159265358979323846;  ///< [rad]
 
   void Validate() const;
 };

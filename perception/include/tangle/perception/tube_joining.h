@@ -78,6 +78,7 @@ struct JoiningStats {
   int rejected_not_free = 0;      ///< an end already joined (tubes are chains)
   int rejected_length = 0;
   int rejected_visibility = 0;
+  int rejected_inflection = 0;    ///< not candidates: S-shaped (JoiningParams::max_inflection_rad)
 };
 
 /// Greedy joining. `range_image` may be null only when params.visibility is false. Tubes are
