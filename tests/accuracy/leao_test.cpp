@@ -170,8 +170,8 @@ struct Totals {
 
 // Floors: regression guards a little under what was measured (issue 8 report), on the three
 // A3 scenes with the default noise seed. Scenes and pipeline are deterministic, so the
-// margins only absorb deliberate small changes: one tube of the nine, and ~0.05 of recall
-// (about a third of one tube's points).
+// margins only absorb deliberate small changes: one tube of the nine (none where only 2 are
+// correct), and 0.02-0.03 of recall (issue 18: floors within a stated margin).
 struct Floors {
   double micro_recall;
   int correct_tubes;  // of the 9 tubes of A3/1-3
@@ -196,21 +196,21 @@ void CheckA3(const std::string& preset, const Floors& floors, const std::string&
 }
 
 // Measured: micro-recall 0.847, 8 correct, 0 partial, 1 incorrect.
-TEST(LeaoLoop, A3GazeboPassesTheFloors) { CheckA3("leao2022-gazebo", {0.80, 7}); }
+TEST(LeaoLoop, A3GazeboPassesTheFloors) { CheckA3("leao2022-gazebo", {0.82, 7}); }
 
 // Measured: micro-recall 0.546, 2 correct, 1 partial, 6 incorrect. Noise, projector shadows
 // and 3x the point density on the same paper parameters cost much of the gazebo figure; the
 // floor guards that it does not fall further.
-TEST(LeaoLoop, A3ZividPassesTheFloors) { CheckA3("zivid-one-plus-l", {0.50, 2}); }
+TEST(LeaoLoop, A3ZividPassesTheFloors) { CheckA3("zivid-one-plus-l", {0.52, 2}); }
 
 // The organized pipeline (issue 9) on the same scenes. Measured: gazebo micro-recall 0.983,
 // Zivid 0.995, 9 of 9 correct with both; the floors are far above the paper pipeline's
 // measured values, so they also hold the issue's bar "not worse than paper".
 TEST(LeaoLoop, A3GazeboOrganizedPassesTheFloors) {
-  CheckA3("leao2022-gazebo", {0.93, 8}, "organized");
+  CheckA3("leao2022-gazebo", {0.96, 8}, "organized");
 }
 TEST(LeaoLoop, A3ZividOrganizedPassesTheFloors) {
-  CheckA3("zivid-one-plus-l", {0.93, 8}, "organized");
+  CheckA3("zivid-one-plus-l", {0.97, 8}, "organized");
 }
 
 }  // namespace

@@ -20,28 +20,30 @@ using test::kScenesPerCount;
 using test::RunCount;
 
 // The paper's own numbers on real clouds (Table 2): 1 tube 0.8 correct, 5 tubes 4.8,
-// 10 tubes 7.0 correct + 3.0 partially correct. Our floors are the bar of the issue, not
-// the paper's exact values.
+// 10 tubes 7.0 correct + 3.0 partially correct. Floors (issue 18): under the values measured
+// on 2026-12-17 by one tube of one scene (1/3 of a mean count) or 0.02 of micro-recall.
 TEST(PaperAccuracy, OneTubeIsCorrectInEveryScene) {
   const CountResult r = RunCount("paper", 1);
   EXPECT_EQ(r.scenes_all_correct, kScenesPerCount);
-  // Sub-millimetre axis error: sensor noise is 0.3 mm at 1.2 m, RANSAC inlier band a few mm.
-  constexpr double kMaxAxisErrorMm = 2.0;
+  // Measured 0.09-0.16 mm (least squares on ~10 k points of 0.3 mm noise); 0.3 mm is about
+  // twice the largest.
+  constexpr double kMaxAxisErrorMm = 0.3;
   EXPECT_LT(r.max_axis_error_mm, kMaxAxisErrorMm);
 }
 
-TEST(PaperAccuracy, FiveTubesMeanCorrectAtLeastFour) {
+TEST(PaperAccuracy, FiveTubesFloors) {
   const CountResult r = RunCount("paper", 5);
-  EXPECT_GE(r.mean_correct, 4.0);
+  constexpr double kMinMeanCorrect = 4.6;  // measured 5.0 (5, 5, 5)
+  EXPECT_GE(r.mean_correct, kMinMeanCorrect);
 }
 
 TEST(PaperAccuracy, TenTubesFloors) {
   const CountResult r = RunCount("paper", 10);
-  constexpr double kMinMeanCorrect = 6.0;           // paper Table 2: 7.0 on real clouds
-  constexpr double kMinMeanCorrectOrPartial = 8.0;  // paper: 10.0
-  // Measured 0.905 (0.862-0.932) when written; the unexplained rest is mostly the bin-facing
-  // and shadow-edge points the filters drop and tube ends beyond the fitted cylinders.
-  constexpr double kMinMeanMicroRecall = 0.80;
+  constexpr double kMinMeanCorrect = 7.0;           // measured 7.33; paper Table 2: 7.0
+  constexpr double kMinMeanCorrectOrPartial = 8.0;  // measured 8.33; paper: 10.0
+  // Measured 0.884; the unexplained rest is mostly the bin-facing and shadow-edge points the
+  // filters drop and tube ends beyond the fitted cylinders.
+  constexpr double kMinMeanMicroRecall = 0.86;
   EXPECT_GE(r.mean_correct, kMinMeanCorrect);
   EXPECT_GE(r.mean_correct_or_partial, kMinMeanCorrectOrPartial);
   EXPECT_GE(r.mean_micro_recall, kMinMeanMicroRecall);

@@ -1,0 +1,54 @@
+// Accuracy floors of full bins (issue 15): full_bin_20 and full_bin_30 (the paper's tubes in
+// a bin deep enough that its floor is mostly hidden), the same fixed seeds as the paper-bin
+// floors, zivid-one-plus-l with every noise part on. Each floor sits under the value
+// measured when it was written (docs/full_bins.md, "Measurements"), by the margin given
+// beside it: about one tube of one scene for counts, 0.02 for micro-recall.
+#include <gtest/gtest.h>
+
+#include "accuracy_scenes.h"
+
+namespace tangle {
+namespace {
+
+using test::CountResult;
+using test::RunCount;
+
+double Share(int part, int whole) { return whole > 0 ? static_cast<double>(part) / whole : 0.0; }
+
+TEST(FullBinAccuracy, TwentyTubesOrganized) {
+  const CountResult r = RunCount("organized", 20, "full_bin");
+  // Measured (seeds 101/202/303): 11, 13, 14 of 20 correct (38 of 60,
+  // 0.633), pickable 8 of 9, 9 of 10, 10 of 10 (27 of 29, 0.931), micro-recall 0.907, 0.932,
+  // 0.963 (mean 0.934). Margins: one tube of one scene (1/60, 1/29), 0.02 micro-recall.
+  constexpr double kMinCorrectShare = 0.61;
+  constexpr double kMinPickableShare = 0.89;
+  constexpr double kMinMicroRecall = 0.91;
+  EXPECT_GE(Share(r.correct, r.visible), kMinCorrectShare);
+  EXPECT_GE(Share(r.pickable_correct, r.pickable), kMinPickableShare);
+  EXPECT_GE(r.mean_micro_recall, kMinMicroRecall);
+}
+
+TEST(FullBinAccuracy, ThirtyTubesOrganized) {
+  const CountResult r = RunCount("organized", 30, "full_bin");
+  // Measured (seeds 101/202/303): 11, 12, 10 of 30 correct (33 of 90,
+  // 0.367), pickable 9 of 10, 10 of 11, 7 of 10 (26 of 31, 0.839), micro-recall 0.894, 0.897,
+  // 0.862 (mean 0.884). Margins: one tube of one scene (1/90, 1/31), 0.02 micro-recall.
+  constexpr double kMinCorrectShare = 0.35;
+  constexpr double kMinPickableShare = 0.80;
+  constexpr double kMinMicroRecall = 0.86;
+  EXPECT_GE(Share(r.correct, r.visible), kMinCorrectShare);
+  EXPECT_GE(Share(r.pickable_correct, r.pickable), kMinPickableShare);
+  EXPECT_GE(r.mean_micro_recall, kMinMicroRecall);
+}
+
+TEST(FullBinAccuracy, ThirtyTubesWithTheBinModelAtLeastAsWell) {
+  // The bin model removes floor and walls by geometry; it must not lose tubes.
+  const CountResult with_model = RunCount("organized", 30, "full_bin", /*bin_model=*/true);
+  const CountResult without = RunCount("organized", 30, "full_bin");
+  // One tube of one scene: 1 / 90 of the correct share.
+  constexpr double kMargin = 1.0 / 90;
+  EXPECT_GE(Share(with_model.correct, with_model.visible), Share(without.correct, without.visible) - kMargin);
+}
+
+}  // namespace
+}  // namespace tangle
