@@ -262,27 +262,14 @@ std::vector<OrganizedCylinder> FitRegionCylinders(const OrganizedGrid& grid,
                           arc >= params.min_arc_rad;
 
     if (accepted) {
-      // The axis ends where the inliers' axis points p - r n end. On the cylindrical surface
-      // that is where the inliers end; on a tube's rounded end cap the inliers reach ~7 mm
-      // past the centreline's end (within distance_m of the cylinder up to
-      // sqrt(r² - (r - distance_m)²)), but their normals turn with the cap and their axis
-      // points stay at its centre, the centreline's end.
-      double axis_min = t_max, axis_max = t_min;
-      for (const int k : piece) {
-        const double t = (pts[k].cast<double>() - r * nrm[k].cast<double>() - best.c).dot(best.d);
-        axis_min = std::min(axis_min, t);
-        axis_max = std::max(axis_max, t);
-      }
-      const double a_min = std::clamp(axis_min, t_min, t_max);
-      const double a_max = std::clamp(axis_max, a_min, t_max);
       OrganizedCylinder oc;
       Cylinder& cyl = oc.cylinder;
       cyl.axis = best.d;
       cyl.radius_m = r;
-      cyl.end0 = best.c + a_min * best.d;
-      cyl.end1 = best.c + a_max * best.d;
+      cyl.end0 = best.c + t_min * best.d;
+      cyl.end1 = best.c + t_max * best.d;
       cyl.centre = 0.5 * (cyl.end0 + cyl.end1);
-      cyl.length_m = a_max - a_min;
+      cyl.length_m = t_max - t_min;
       cyl.inlier_count = static_cast<int>(piece.size());
       oc.inliers.reserve(piece.size());
       for (const int k : piece) oc.inliers.push_back(region[k]);

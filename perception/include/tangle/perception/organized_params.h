@@ -140,14 +140,14 @@ struct OrganizedJoiningParams {
   /// max_angle_deg = 120 instead of 90: the two legs of a bend are about its turn apart in
   /// the paper's angular distance, and the generator's bends (like bent conduit) turn up to
   /// 100°; on the 100 bench scenes (1-10 tubes) 90° left 4 more tubes not correct.
-  /// max_inflection_deg = 15 (off in the paper pipeline): in a full bin most wrong joins
-  /// link two crossing tubes by an S (angle sum far above the turn); on the three 30-tube
-  /// full-bin scenes of --seed 1: 35 (off), 37 (35°), 36 (25°), 40 (15°) of 90 correct.
+  /// max_inflection_deg (JoiningParams::max_inflection_rad) stays off (180°): in a full bin
+  /// most wrong joins link two crossing tubes by an S, and 15° gave 40 instead of 35 of 90
+  /// correct on the 30-tube full-bin scenes of --seed 1, but 197 instead of 199 of 208 on
+  /// paper-bin scenes of 7-10 tubes (a bent tube with two opposite bends is an S too).
   JoiningParams paper = [] {
     JoiningParams p;
     p.max_distance_m = 0.20;
     p.max_angle_rad = 120.0 * 3.14159265358979323846 / 180.0;
-    p.max_inflection_rad = 15.0 * 3.14159265358979323846 / 180.0;
     return p;
   }();
   /// Visibility: a pixel the sensor did not measure (projector shadow, grazing dropout) cannot
