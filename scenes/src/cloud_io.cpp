@@ -99,6 +99,17 @@ double ReadBinaryValue(const char* p, const std::string& type, bool swap) {
   throw InputError(path.string() + ": " + msg);
 }
 
+/// A vertex's `pixel` value (written as a signed int, read in any type) as an index: a
+/// negative or fractional value is an error, not a wrapped-around index.
+std::uint32_t PixelIndex(const fs::path& path, std::size_t vertex, double value) {
+  if (!(value >= 0.0 && value <= 4294967295.0) || value != std::floor(value)) {
+    std::ostringstream os;
+    os << "vertex " << vertex << ": pixel index " << value << " is not a non-negative integer";
+    PlyFail(path, os.str());
+  }
+  return static_cast<std::uint32_t>(value);
+}
+
 struct RawCloud {
   std::vector<Vec3f> points;
   std::vector<std::uint16_t> labels;
@@ -285,8 +296,8 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
             ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap));
       }
       if (ipixel >= 0) {
-        raw.pixels[i] = static_cast<std::uint32_t>(
-            ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
+        raw.pixels[i] = PixelIndex(
+            path, i, ReadBinaryValue(rec + prop_offset[ipixel], vertex->properties[ipixel].type, swap));
       }
     }
   } else {
@@ -316,7 +327,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
       raw.points[i] = Vec3f(static_cast<float>(values[ix]), static_cast<float>(values[iy]),
                             static_cast<float>(values[iz]));
       if (ilabel >= 0) raw.labels[i] = static_cast<std::uint16_t>(values[ilabel]);
-      if (ipixel >= 0) raw.pixels[i] = static_cast<std::uint32_t>(values[ipixel]);
+      if (ipixel >= 0) raw.pixels[i] = PixelIndex(path, i, values[ipixel]);
       p = eol == std::string::npos ? data.size() : eol + 1;
     }
     if (last_element) {
@@ -564,8 +575,10 @@ void WritePly(const fs::path& path, const Cloud& cloud) {
   if (organized) header << "comment organized " << cloud.width << " " << cloud.height << "\n";
   header << "element vertex " << keep.size() << "\n"
          << "property float x\nproperty float y\nproperty float z\n";
-  if (labelled) header << "property ushort label\n";
-  if (organized) header << "property uint pixel\n";
+  // Spellings every reader we checked keeps (Open3D's tensor reader drops ushort and uint;
+  // PCL, pcl_ply2pcd and tangle read these too; docs/file_formats.md).
+  if (labelled) header << "property uint16 label\n";
+  if (organized) header << "property int pixel\n";
   header << "end_header\n";
   const std::string h = header.str();
   const std::size_t stride = 12 + (labelled ? 2 : 0) + (organized ? 4 : 0);
