@@ -25,7 +25,8 @@ packages=(
   build-essential cmake pkg-config
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
   libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
-  gnuplot-nox
+  gnuplot-nox libjs-three chromium
+  clang-15 libfuzzer-15-dev
   python3-open3d  # tests only: Open3D reads cloud.ply as a user would (docs/file_formats.md)
 )
 missing=()

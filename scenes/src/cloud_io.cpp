@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <sstream>
 
@@ -97,6 +98,51 @@ double ReadBinaryValue(const char* p, const std::string& type, bool swap) {
 
 [[noreturn]] void PlyFail(const fs::path& path, const std::string& msg) {
   throw InputError(path.string() + ": " + msg);
+}
+
+// A label that is not an integer in the range of its type is an error: the cast of such a
+// value is undefined behaviour (found by fuzzing; pixel indices go through PixelIndex).
+template <typename Index>
+Index IndexOrFail(const fs::path& path, std::size_t vertex, const char* what, double value) {
+  constexpr double kMax = static_cast<double>(std::numeric_limits<Index>::max());
+  if (!(value >= 0.0 && value <= kMax && value == std::floor(value))) {
+    std::ostringstream os;
+    os << "vertex " << vertex << ": " << what << " " << value << " is not an integer in [0, "
+       << +std::numeric_limits<Index>::max() << "]";
+    PlyFail(path, os.str());
+  }
+  return static_cast<Index>(value);
+}
+
+// PCL's PCDReader does not stop reading header lines at DATA (PCL 1.13, readHeader): it goes
+// on while lines look like header lines, so binary data that starts with, say, "FIELDS ..."
+// redefines the fields PCL then reads with (found by fuzzing: a heap-buffer-overflow in
+// pcl::fromPCLPointCloud2). Such a file is rejected before PCL sees it.
+void CheckPcdDataStart(const fs::path& path) {
+  static const char* const kPclHeaderWords[] = {"#",     "VERSION", "FIELDS", "COLUMNS",
+                                                "SIZE",  "TYPE",    "COUNT",  "WIDTH",
+                                                "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  bool after_data = false;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty()) continue;  // PCL skips empty lines
+    const std::string word = line.substr(0, line.find_first_of("\t\r "));
+    if (!after_data) {
+      after_data = word.compare(0, 4, "DATA") == 0;
+      continue;
+    }
+    for (const char* key : kPclHeaderWords) {
+      if (word.compare(0, std::strlen(key), key) == 0) {
+        throw InputError(path.string() + ": line " + std::to_string(line_no) +
+                         ", after the DATA line, starts with \"" + key +
+                         "\": PCL would read it as a header line");
+      }
+    }
+    return;
+  }
 }
 
 /// A vertex's `pixel` value (written as a signed int, read in any type) as an index: a
@@ -292,7 +338,8 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
                       ReadBinaryValue(rec + prop_offset[iz], vertex->properties[iz].type, swap)));
       }
       if (ilabel >= 0) {
-        raw.labels[i] = static_cast<std::uint16_t>(
+        raw.labels[i] = IndexOrFail<std::uint16_t>(
+            path, i, "label",
             ReadBinaryValue(rec + prop_offset[ilabel], vertex->properties[ilabel].type, swap));
       }
       if (ipixel >= 0) {
@@ -326,7 +373,7 @@ RawCloud ParsePly(const fs::path& path, const std::string& data) {
       }
       raw.points[i] = Vec3f(static_cast<float>(values[ix]), static_cast<float>(values[iy]),
                             static_cast<float>(values[iz]));
-      if (ilabel >= 0) raw.labels[i] = static_cast<std::uint16_t>(values[ilabel]);
+      if (ilabel >= 0) raw.labels[i] = IndexOrFail<std::uint16_t>(path, i, "label", values[ilabel]);
       if (ipixel >= 0) raw.pixels[i] = PixelIndex(path, i, values[ipixel]);
       p = eol == std::string::npos ? data.size() : eol + 1;
     }
@@ -346,6 +393,12 @@ Cloud AssembleCloud(const fs::path& path, RawCloud raw) {
   Cloud cloud;
   const std::size_t n = raw.points.size();
   const std::size_t W = raw.organized_width, H = raw.organized_height;
+  // A Cloud is organized only with two rows or more (cloud.h): a one-row grid would come back
+  // as an unorganized cloud holding the NaN of its missing pixels (found by fuzzing).
+  if (W > 0 && H < 2) {
+    PlyFail(path, "\"comment organized " + std::to_string(W) + " " + std::to_string(H) +
+                      "\": an organized cloud needs at least 2 rows");
+  }
   if (W > 0 && !raw.pixels.empty()) {
     cloud.width = static_cast<int>(W);
     cloud.height = static_cast<int>(H);
@@ -457,6 +510,7 @@ void CheckPcdHeader(const fs::path& path) {
 
 Cloud ReadPcd(const fs::path& path) {
   CheckPcdHeader(path);
+  CheckPcdDataStart(path);
   pcl::PCLPointCloud2 blob;
   const auto level = pcl::console::getVerbosityLevel();
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);  // libraries never print

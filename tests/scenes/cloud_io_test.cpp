@@ -139,6 +139,57 @@ TEST(CloudIo, NaNInUnorganizedCloudRejected) {
   EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "n.ply"); }), HasSubstr("vertex 1 has a non-finite"));
 }
 
+// Found by tests/fuzz (corpus/ply/regression_organized_one_row.ply): a one-row "organized"
+// grid used to come back as an unorganized cloud with NaN points in it.
+TEST(CloudIo, OneRowOrganizedPlyRejected) {
+  test::TempDir dir;
+  test::WriteText(dir / "r.ply",
+                  "ply\nformat ascii 1.0\ncomment organized 3 1\nelement vertex 2\n"
+                  "property float x\nproperty float y\nproperty float z\nproperty uint pixel\n"
+                  "end_header\n0 0 1 0\n0.1 0 1 2\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "r.ply"); }),
+              HasSubstr("r.ply: \"comment organized 3 1\": an organized cloud needs at least 2 "
+                        "rows"));
+}
+
+// Found by tests/fuzz (corpus/ply/regression_negative_pixel.ply): a label or pixel index
+// outside its type was cast anyway, which is undefined behaviour.
+TEST(CloudIo, LabelOrPixelOutsideItsTypeRejected) {
+  test::TempDir dir;
+  const std::string header =
+      "ply\nformat ascii 1.0\ncomment organized 2 2\nelement vertex 1\nproperty float x\n"
+      "property float y\nproperty float z\nproperty float label\nproperty double pixel\n"
+      "end_header\n";
+  test::WriteText(dir / "l.ply", header + "0 0 1 -1 0\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "l.ply"); }),
+              HasSubstr("l.ply: vertex 0: label -1 is not an integer in [0, 65535]"));
+  test::WriteText(dir / "p.ply", header + "0 0 1 2 1e10\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "p.ply"); }),
+              HasSubstr("p.ply: vertex 0: pixel index 1e+10 is not a non-negative integer"));
+  test::WriteText(dir / "f.ply", header + "0 0 1 2.5 0\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "f.ply"); }), HasSubstr("label 2.5 is not an integer"));
+}
+
+// Found by tests/fuzz (corpus/pcd/regression_header_line_in_data.pcd): PCL's reader goes on
+// parsing header lines after DATA, so binary data starting like one redefined the fields and
+// pcl::fromPCLPointCloud2 read past its buffer.
+TEST(CloudIo, PcdDataThatPclReadsAsHeaderRejected) {
+  test::TempDir dir;
+  const std::string header =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n"
+      "POINTS 2\nDATA binary\n";
+  std::string data = "\nFIELDS x\n";
+  data.resize(24, '\0');
+  test::WriteText(dir / "h.pcd", header + data);
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "h.pcd"); }),
+              HasSubstr("h.pcd: line 11, after the DATA line, starts with \"FIELDS\""));
+  std::string good(24, '\0');
+  const float xyz[6] = {0.f, 0.f, 1.f, 0.1f, 0.f, 1.f};
+  std::memcpy(good.data(), xyz, sizeof(xyz));
+  test::WriteText(dir / "g.pcd", header + good);
+  EXPECT_EQ(ReadCloud(dir / "g.pcd", {Units::kMetres}).size(), 2u);
+}
+
 TEST(CloudIo, EmptyAndMissingCloudsRejected) {
   test::TempDir dir;
   test::WriteText(dir / "e.ply",
