@@ -409,7 +409,7 @@ void RunBench(const BenchOptions& o) {
                     AggregateToCsv(rows));
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
                     SceneRowsToCsv(scenes, metrics));
-    WriteWorstReports(*pipelines[p], names[p], scenes, metrics, o, &worst);
+    WriteWorstReports(*pipelines[p].pipeline, names[p], scenes, metrics, o, &worst);
   }
   if (pipelines.size() > 1) {
     md << "\n## Time ratio (median total time, " << names[0] << " / other)\n\n| tubes |";
