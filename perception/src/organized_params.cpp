@@ -49,6 +49,9 @@ void OrganizedFloorParams::Validate() const {
   check.Positive("floor.ransac_distance_m", ransac_distance_m);
   check.Positive("floor.remove_distance_m", remove_distance_m);
   check.Probability("floor.min_inlier_fraction", min_inlier_fraction);
+  check.Positive("floor.flat_radius_m", flat_radius_m);
+  check.Positive("floor.flat_tolerance_m", flat_tolerance_m);
+  check.Probability("floor.max_behind_fraction", max_behind_fraction);
 }
 
 void OrganizedGrowingParams::Validate() const {
@@ -141,6 +144,9 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("ransac_distance_m", p.floor.ransac_distance_m);
     g.Get("remove_distance_m", p.floor.remove_distance_m);
     g.Get("min_inlier_fraction", p.floor.min_inlier_fraction);
+    g.Get("flat_radius_m", p.floor.flat_radius_m);
+    g.Get("flat_tolerance_m", p.floor.flat_tolerance_m);
+    g.Get("max_behind_fraction", p.floor.max_behind_fraction);
     g.Finish();
   }
   {
@@ -181,6 +187,7 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("max_tube_length_m", p.joining.paper.max_tube_length_m);
     g.Get("visibility", p.joining.paper.visibility);
     g.Get("visibility_radius_m", p.joining.paper.visibility_radius_m);
+    g.GetDegrees("max_inflection_deg", p.joining.paper.max_inflection_rad);
     g.Get("missing_pixels_cover", p.joining.missing_pixels_cover);
     g.Get("bridge_max_gap_m", p.joining.bridge_max_gap_m);
     g.Get("bridge_min_gap_m", p.joining.bridge_min_gap_m);
@@ -233,7 +240,10 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                 {"probability", p.floor.probability},
                 {"ransac_distance_m", p.floor.ransac_distance_m},
                 {"remove_distance_m", p.floor.remove_distance_m},
-                {"min_inlier_fraction", p.floor.min_inlier_fraction}};
+                {"min_inlier_fraction", p.floor.min_inlier_fraction},
+                {"flat_radius_m", p.floor.flat_radius_m},
+                {"flat_tolerance_m", p.floor.flat_tolerance_m},
+                {"max_behind_fraction", p.floor.max_behind_fraction}};
   j["growing"] = {{"smoothness_deg", detail::RoundedDegrees(p.growing.smoothness_rad)},
                   {"max_step_factor", p.growing.max_step_factor},
                   {"curvature_threshold", p.growing.curvature_threshold},
@@ -262,6 +272,7 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"max_tube_length_m", p.joining.paper.max_tube_length_m},
                   {"visibility", p.joining.paper.visibility},
                   {"visibility_radius_m", p.joining.paper.visibility_radius_m},
+                  {"max_inflection_deg", detail::RoundedDegrees(p.joining.paper.max_inflection_rad)},
                   {"missing_pixels_cover", p.joining.missing_pixels_cover},
                   {"bridge_max_gap_m", p.joining.bridge_max_gap_m},
                   {"bridge_min_gap_m", p.joining.bridge_min_gap_m},

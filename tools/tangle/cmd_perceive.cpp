@@ -1,6 +1,7 @@
 // `tangle perceive CLOUD -o tubes.json`: run a perception pipeline on one PLY/PCD cloud
 // (metres or millimetres, organized or not) and write tubes.json, optionally coloured
 // segments and the cylinders as a mesh; prints the per-phase timing (paper Table 1 columns).
+#include <optional>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -29,6 +30,7 @@ struct PerceiveOptions {
   std::string cylinders;
   std::string cmd;
   double timeout_s = ExternalPipeline::kDefaultTimeout_s;
+  std::string bin;
   bool quiet = false;
 };
 
@@ -50,13 +52,16 @@ void RunPerceive(const PerceiveOptions& opt) {
   std::string warning;
   read.warning = &warning;
   const std::filesystem::path cloud_path = ResolveCloud(opt.cloud);
+  if (!opt.bin.empty() && !opt.cmd.empty()) throw InputError("--bin: not available with --cmd");
   std::unique_ptr<Pipeline> pipeline;
   if (opt.cmd.empty()) pipeline = MakePipeline(opt.pipeline, opt.params);
+  std::optional<BinModel> bin;
+  if (!opt.bin.empty()) bin = ReadBinModel(opt.bin);
   const Cloud cloud = ReadCloud(cloud_path, read);
   PerceptionResult result;
   if (opt.cmd.empty()) {
     try {
-      result = pipeline->Run(cloud);
+      result = bin ? pipeline->RunInBin(cloud, *bin) : pipeline->Run(cloud);
     } catch (const InputError& e) {
       // The pipeline knows no file names; the cloud it could not perceive is this one.
       throw InputError(cloud_path.string() + ": " + e.what());
@@ -117,6 +122,9 @@ void AddPerceiveCommand(CLI::App& app) {
                   "run an external program instead of a pipeline: 'PROGRAM {cloud} {out}' reads "
                   "a PLY and writes tubes.json (docs/external_pipelines.md)");
   cmd->add_option("--timeout", opt->timeout_s, "seconds before --cmd is killed (default 300)");
+  cmd->add_option("--bin", opt->bin,
+                  "bin model: a scene's truth.json or a tangle-bin JSON (pose and inside size); "
+                  "the floor and walls are then removed by geometry");
   cmd->add_flag("-q,--quiet", opt->quiet, "print nothing on success");
   cmd->callback([opt] { RunPerceive(*opt); });
 }
