@@ -1,11 +1,11 @@
 // `tangle perceive CLOUD -o tubes.json`: run a perception pipeline on one PLY/PCD cloud
 // (metres or millimetres, organized or not) and write tubes.json, optionally coloured
 // segments and the cylinders as a mesh; prints the per-phase timing (paper Table 1 columns).
-#include <optional>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "cli_util.h"
