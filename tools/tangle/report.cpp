@@ -131,29 +131,6 @@ std::string SmallestBytes(const std::vector<std::uint16_t>& values) {
   return std::string(values.begin(), values.end());
 }
 
-std::string Escape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
 // JSON inside <script type="application/json">: "</" must not appear in it.
 std::string ScriptSafe(std::string text) {
   for (std::size_t p = text.find("</"); p != std::string::npos; p = text.find("</", p + 3)) {
@@ -389,7 +366,7 @@ std::string SummaryHtml(const SceneMetrics& m) {
     << ", insufficient " << m.insufficient_count << "); micro-recall <b>"
     << Fmt("%.3f", m.micro_recall) << "</b>; mean axis error "
     << Fmt("%.2f", 1000.0 * m.axis_error_mean_m) << " mm; segmentation error "
-    << Fmt("%.2f", m.segmentation_error) << "; pipeline " << Escape(m.timing.pipeline) << " "
+    << Fmt("%.2f", m.segmentation_error) << "; pipeline " << HtmlEscape(m.timing.pipeline) << " "
     << Fmt("%.3f", m.timing.total_s) << " s.</p>\n";
   return h.str();
 }
@@ -626,7 +603,7 @@ std::string MarkdownToHtml(const std::string& markdown) {
   auto inline_html = [](const std::string& text) {
     std::string out;
     bool code = false;
-    for (char c : Escape(text)) {
+    for (char c : HtmlEscape(text)) {
       if (c == '`') {
         out += code ? "</code>" : "<code>";
         code = !code;
@@ -703,24 +680,24 @@ std::string MarkdownToHtml(const std::string& markdown) {
 
 void WriteIndexHtml(const fs::path& html_path, const IndexPage& page) {
   std::ostringstream body;
-  body << "<p class=\"caption\">" << Escape(page.caption) << "</p>\n";
+  body << "<p class=\"caption\">" << HtmlEscape(page.caption) << "</p>\n";
   for (const fs::path& plot : page.plots) {
     const fs::path file = plot.is_absolute() ? plot : html_path.parent_path() / plot;
     std::error_code ec;
     if (!fs::is_regular_file(file, ec)) continue;
-    body << "<figure><img alt=\"" << Escape(plot.filename().string()) << "\" src=\""
-         << DataUri(ReadFile(file)) << "\"><figcaption>" << Escape(plot.filename().string())
+    body << "<figure><img alt=\"" << HtmlEscape(plot.filename().string()) << "\" src=\""
+         << DataUri(ReadFile(file)) << "\"><figcaption>" << HtmlEscape(plot.filename().string())
          << "</figcaption></figure>\n";
   }
   if (!page.worst.empty()) {
     body << "<h2>Worst scenes (lowest micro-recall)</h2>\n<ul class=\"worst\">\n";
     for (const IndexLink& l : page.worst) {
-      body << "<li><a href=\"" << Escape(l.href) << "\">" << Escape(l.label) << "</a> — "
-           << Escape(l.note) << "</li>\n";
+      body << "<li><a href=\"" << HtmlEscape(l.href) << "\">" << HtmlEscape(l.label) << "</a> — "
+           << HtmlEscape(l.note) << "</li>\n";
     }
     body << "</ul>\n";
   }
-  if (!page.preformatted.empty()) body << "<pre>" << Escape(page.preformatted) << "</pre>\n";
+  if (!page.preformatted.empty()) body << "<pre>" << HtmlEscape(page.preformatted) << "</pre>\n";
   body << MarkdownToHtml(page.markdown);
   WriteFileAtomic(html_path, IndexPageHtml(page.title, body.str()));
 }

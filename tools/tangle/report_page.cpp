@@ -7,9 +7,8 @@
 #include <sstream>
 
 namespace tangle::cli {
-namespace {
 
-std::string Escape(const std::string& s) {
+std::string HtmlEscape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
@@ -31,6 +30,8 @@ std::string Escape(const std::string& s) {
   }
   return out;
 }
+
+namespace {
 
 constexpr const char* kStyle = R"css(
 body { font: 14px/1.4 system-ui, sans-serif; margin: 0; color: #222; background: #fafafa; }
@@ -314,10 +315,10 @@ OUT OF OR IN CONNECTION WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE SO
 std::string ReportPageHtml(const PageParts& p) {
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>"
-    << Escape(p.title) << " — tangle report</title>\n<style>" << kStyle << "</style>\n</head>\n"
+    << HtmlEscape(p.title) << " — tangle report</title>\n<style>" << kStyle << "</style>\n</head>\n"
     << "<body data-stride=\"every " << p.stride << (p.stride == 1 ? "st" : "th")
-    << " measured point\">\n<header><h1>" << Escape(p.title) << "</h1>\n";
-  if (!p.subtitle.empty()) h << "<p class=\"sub\">" << Escape(p.subtitle) << "</p>\n";
+    << " measured point\">\n<header><h1>" << HtmlEscape(p.title) << "</h1>\n";
+  if (!p.subtitle.empty()) h << "<p class=\"sub\">" << HtmlEscape(p.subtitle) << "</p>\n";
   h << p.summary_html << "</header>\n<div class=\"grid\">\n<section class=\"view-panel\">\n"
     << "<div class=\"bar\"><b>colour</b>"
        "<label><input type=\"radio\" name=\"colour\" value=\"truth\" checked> true tube</label>"
@@ -352,20 +353,20 @@ std::string ReportPageHtml(const PageParts& p) {
     << "<figure><img alt=\"labels\" src=\"" << p.labels_png_uri
     << "\"><figcaption>True tubes: each "
        "measured pixel in its tube's colour (as in the table), the bin grey; file "
-    << Escape(p.labels_png_name) << ".</figcaption></figure>\n"
+    << HtmlEscape(p.labels_png_name) << ".</figcaption></figure>\n"
     << "<figure><img alt=\"perceived tubes on the depth image\" src=\"" << p.overlay_png_uri
     << "\"><figcaption>Perceived tubes on the depth image (near is bright): their points tinted "
        "with the perceived tube's colour, cylinder axes as lines; file "
-    << Escape(p.overlay_png_name) << ".</figcaption></figure>\n</div></section>\n"
-    << "<footer>Made by tangle report. " << Escape(kThreeJsLicence) << "</footer>\n"
+    << HtmlEscape(p.overlay_png_name) << ".</figcaption></figure>\n</div></section>\n"
+    << "<footer>Made by tangle report. " << HtmlEscape(kThreeJsLicence) << "</footer>\n"
     << "</body></html>\n";
   return h.str();
 }
 
 std::string IndexPageHtml(const std::string& title, const std::string& body_html) {
   std::ostringstream h;
-  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" << Escape(title)
-    << "</title>\n<style>" << kStyle << "</style>\n</head>\n<body>\n<header><h1>" << Escape(title)
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>" << HtmlEscape(title)
+    << "</title>\n<style>" << kStyle << "</style>\n</head>\n<body>\n<header><h1>" << HtmlEscape(title)
     << "</h1></header>\n<section>\n"
     << body_html << "</section>\n</body></html>\n";
   return h.str();

@@ -17,6 +17,9 @@ struct PageParts {
   int shown_points = 0, stride = 1;
 };
 
+/// `s` with & < > " replaced by their HTML entities, for text and attribute values.
+std::string HtmlEscape(const std::string& s);
+
 std::string ReportPageHtml(const PageParts& parts);
 
 /// A plain page (index of a bench or sweep folder) around `body_html`.
