@@ -1,8 +1,11 @@
-// 16-bit grayscale PNG through libpng, in memory, then written atomically.
+// Grayscale (8 and 16 bit) and RGB PNG through libpng, in memory, then written atomically.
 #include <png.h>
 
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
@@ -32,92 +35,45 @@ void ErrorFn(png_structp png, png_const_charp msg) {
 }
 void WarnFn(png_structp, png_const_charp) {}
 
-}  // namespace
-
-void WritePng16(const fs::path& path, int width, int height,
-                const std::vector<std::uint16_t>& px) {
-  if (width <= 0 || height <= 0 || px.size() != static_cast<std::size_t>(width) * height) {
-    throw std::invalid_argument("WritePng16: image size does not match pixel count");
-  }
+// One PNG in memory: `fill_row(v, row)` writes row v's bytes (big-endian samples) into `row`.
+// `what` names the image in an encoding error.
+template <typename FillRow>
+std::string EncodePng(const std::string& what, int width, int height, int bit_depth,
+                      int color_type, int compression_level, FillRow fill_row) {
+  const int channels = color_type == PNG_COLOR_TYPE_RGB ? 3 : 1;
   std::string bytes;
   std::string error;
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
   png_infop info = png_create_info_struct(png);
-  std::vector<png_byte> row(static_cast<std::size_t>(width) * 2);
+  std::vector<png_byte> row(static_cast<std::size_t>(width) * channels * (bit_depth / 8));
   if (setjmp(png_jmpbuf(png))) {
     png_destroy_write_struct(&png, &info);
-    throw std::runtime_error(path.string() + ": PNG encoding failed: " + error);
+    throw std::runtime_error(what + ": PNG encoding failed: " + error);
   }
   png_set_write_fn(png, &bytes, AppendData, NoFlush);
-  png_set_IHDR(png, info, width, height, 16, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
+  png_set_IHDR(png, info, width, height, bit_depth, color_type, PNG_INTERLACE_NONE,
                PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-  // Fast compression: depth images are written once per scene and compress well anyway.
-  png_set_compression_level(png, 1);
+  png_set_compression_level(png, compression_level);
   png_write_info(png, info);
   for (int v = 0; v < height; ++v) {
-    for (int u = 0; u < width; ++u) {
-      const std::uint16_t value = px[static_cast<std::size_t>(v) * width + u];
-      row[2 * u] = static_cast<png_byte>(value >> 8);  // PNG is big-endian
-      row[2 * u + 1] = static_cast<png_byte>(value & 0xff);
-    }
+    fill_row(v, row.data());
     png_write_row(png, row.data());
-  }
-  png_write_end(png, nullptr);
-  png_destroy_write_struct(&png, &info);
-  WriteFileAtomic(path, bytes);
-}
-
-void WritePng8(const fs::path& path, int width, int height, const std::vector<std::uint8_t>& px) {
-  if (width <= 0 || height <= 0 || px.size() != static_cast<std::size_t>(width) * height) {
-    throw std::invalid_argument("WritePng8: image size does not match pixel count");
-  }
-  std::string bytes;
-  std::string error;
-  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
-  png_infop info = png_create_info_struct(png);
-  if (setjmp(png_jmpbuf(png))) {
-    png_destroy_write_struct(&png, &info);
-    throw std::runtime_error(path.string() + ": PNG encoding failed: " + error);
-  }
-  png_set_write_fn(png, &bytes, AppendData, NoFlush);
-  png_set_IHDR(png, info, width, height, 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
-               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-  png_set_compression_level(png, 1);
-  png_write_info(png, info);
-  for (int v = 0; v < height; ++v) {
-    png_write_row(png, const_cast<png_bytep>(px.data() + static_cast<std::size_t>(v) * width));
-  }
-  png_write_end(png, nullptr);
-  png_destroy_write_struct(&png, &info);
-  WriteFileAtomic(path, bytes);
-}
-
-std::string EncodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb) {
-  if (width <= 0 || height <= 0 || rgb.size() != static_cast<std::size_t>(width) * height * 3) {
-    throw std::invalid_argument("EncodePngRgb8: image size does not match pixel count");
-  }
-  std::string bytes;
-  std::string error;
-  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
-  png_infop info = png_create_info_struct(png);
-  if (setjmp(png_jmpbuf(png))) {
-    png_destroy_write_struct(&png, &info);
-    throw std::runtime_error("EncodePngRgb8: PNG encoding failed: " + error);
-  }
-  png_set_write_fn(png, &bytes, AppendData, NoFlush);
-  png_set_IHDR(png, info, width, height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
-               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-  png_set_compression_level(png, 6);  // overlays are written once and embedded in pages
-  png_write_info(png, info);
-  for (int v = 0; v < height; ++v) {
-    png_write_row(png, const_cast<png_bytep>(rgb.data() + static_cast<std::size_t>(v) * width * 3));
   }
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
   return bytes;
 }
 
-std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* height) {
+void CheckImageSize(const char* function, int width, int height, std::size_t values,
+                    std::size_t channels) {
+  if (width <= 0 || height <= 0 || values != static_cast<std::size_t>(width) * height * channels) {
+    throw std::invalid_argument(std::string(function) + ": image size does not match pixel count");
+  }
+}
+
+// The rows of a grayscale PNG of `bit_depth` bits as bytes (16-bit samples big-endian).
+std::vector<png_byte> DecodePngGray(const fs::path& path, int bit_depth, int* width,
+                                    int* height) {
   const std::string data = ReadFile(path);
   if (data.size() < 8 || png_sig_cmp(reinterpret_cast<png_const_bytep>(data.data()), 0, 8)) {
     throw InputError(path.string() + ": not a PNG file");
@@ -126,8 +82,7 @@ std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* heig
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
   png_infop info = png_create_info_struct(png);
   ReadState state{&data, 0};
-  std::vector<std::uint16_t> px;
-  std::vector<png_byte> row;
+  std::vector<png_byte> bytes;
   if (setjmp(png_jmpbuf(png))) {
     png_destroy_read_struct(&png, &info, nullptr);
     throw InputError(path.string() + ": cannot decode PNG: " + error);
@@ -136,55 +91,68 @@ std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* heig
   png_read_info(png, info);
   const int w = static_cast<int>(png_get_image_width(png, info));
   const int h = static_cast<int>(png_get_image_height(png, info));
-  if (png_get_bit_depth(png, info) != 16 || png_get_color_type(png, info) != PNG_COLOR_TYPE_GRAY) {
+  if (png_get_bit_depth(png, info) != bit_depth ||
+      png_get_color_type(png, info) != PNG_COLOR_TYPE_GRAY) {
     png_destroy_read_struct(&png, &info, nullptr);
-    throw InputError(path.string() + ": expected a 16-bit grayscale PNG");
+    throw InputError(path.string() + ": expected " + (bit_depth == 8 ? "an 8" : "a 16") +
+                     "-bit grayscale PNG");
   }
-  px.resize(static_cast<std::size_t>(w) * h);
-  row.resize(static_cast<std::size_t>(w) * 2);
-  for (int v = 0; v < h; ++v) {
-    png_read_row(png, row.data(), nullptr);
-    for (int u = 0; u < w; ++u) {
-      px[static_cast<std::size_t>(v) * w + u] =
-          static_cast<std::uint16_t>((row[2 * u] << 8) | row[2 * u + 1]);
-    }
-  }
+  const std::size_t row_bytes = static_cast<std::size_t>(w) * (bit_depth / 8);
+  bytes.resize(row_bytes * h);
+  for (int v = 0; v < h; ++v) png_read_row(png, bytes.data() + row_bytes * v, nullptr);
   png_destroy_read_struct(&png, &info, nullptr);
   *width = w;
   *height = h;
+  return bytes;
+}
+
+}  // namespace
+
+void WritePng16(const fs::path& path, int width, int height,
+                const std::vector<std::uint16_t>& px) {
+  CheckImageSize("WritePng16", width, height, px.size(), 1);
+  // Fast compression: depth images are written once per scene and compress well anyway.
+  WriteFileAtomic(path, EncodePng(path.string(), width, height, 16, PNG_COLOR_TYPE_GRAY, 1,
+                                  [&](int v, png_bytep row) {
+                                    for (int u = 0; u < width; ++u) {
+                                      const std::uint16_t value =
+                                          px[static_cast<std::size_t>(v) * width + u];
+                                      row[2 * u] = static_cast<png_byte>(value >> 8);
+                                      row[2 * u + 1] = static_cast<png_byte>(value & 0xff);
+                                    }
+                                  }));
+}
+
+void WritePng8(const fs::path& path, int width, int height, const std::vector<std::uint8_t>& px) {
+  CheckImageSize("WritePng8", width, height, px.size(), 1);
+  WriteFileAtomic(path, EncodePng(path.string(), width, height, 8, PNG_COLOR_TYPE_GRAY, 1,
+                                  [&](int v, png_bytep row) {
+                                    std::memcpy(row, px.data() + static_cast<std::size_t>(v) * width,
+                                                width);
+                                  }));
+}
+
+std::string EncodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb) {
+  CheckImageSize("EncodePngRgb8", width, height, rgb.size(), 3);
+  // Overlays are written once and embedded in pages: a smaller file is worth the time.
+  return EncodePng("EncodePngRgb8", width, height, 8, PNG_COLOR_TYPE_RGB, 6,
+                   [&](int v, png_bytep row) {
+                     std::memcpy(row, rgb.data() + static_cast<std::size_t>(v) * width * 3,
+                                 static_cast<std::size_t>(width) * 3);
+                   });
+}
+
+std::vector<std::uint16_t> ReadPng16(const fs::path& path, int* width, int* height) {
+  const std::vector<png_byte> bytes = DecodePngGray(path, 16, width, height);
+  std::vector<std::uint16_t> px(bytes.size() / 2);
+  for (std::size_t i = 0; i < px.size(); ++i) {
+    px[i] = static_cast<std::uint16_t>((bytes[2 * i] << 8) | bytes[2 * i + 1]);
+  }
   return px;
 }
 
 std::vector<std::uint8_t> ReadPng8(const fs::path& path, int* width, int* height) {
-  const std::string data = ReadFile(path);
-  if (data.size() < 8 || png_sig_cmp(reinterpret_cast<png_const_bytep>(data.data()), 0, 8)) {
-    throw InputError(path.string() + ": not a PNG file");
-  }
-  std::string error;
-  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &error, ErrorFn, WarnFn);
-  png_infop info = png_create_info_struct(png);
-  ReadState state{&data, 0};
-  std::vector<std::uint8_t> px;
-  if (setjmp(png_jmpbuf(png))) {
-    png_destroy_read_struct(&png, &info, nullptr);
-    throw InputError(path.string() + ": cannot decode PNG: " + error);
-  }
-  png_set_read_fn(png, &state, ReadData);
-  png_read_info(png, info);
-  const int w = static_cast<int>(png_get_image_width(png, info));
-  const int h = static_cast<int>(png_get_image_height(png, info));
-  if (png_get_bit_depth(png, info) != 8 || png_get_color_type(png, info) != PNG_COLOR_TYPE_GRAY) {
-    png_destroy_read_struct(&png, &info, nullptr);
-    throw InputError(path.string() + ": expected an 8-bit grayscale PNG");
-  }
-  px.resize(static_cast<std::size_t>(w) * h);
-  for (int v = 0; v < h; ++v) {
-    png_read_row(png, px.data() + static_cast<std::size_t>(v) * w, nullptr);
-  }
-  png_destroy_read_struct(&png, &info, nullptr);
-  *width = w;
-  *height = h;
-  return px;
+  return DecodePngGray(path, 8, width, height);
 }
 
 std::vector<std::uint16_t> DepthToPng16(const std::vector<float>& depth_m) {
