@@ -54,7 +54,8 @@ def test_bench_scores_the_example_pipeline_with_the_papers_tables(bench):
     section = md.split("## Pipeline `mine`")[1].split("## Pipeline")[0]
     assert "Table 1: time per phase" in section and "Table 2: accuracy" in section
     assert "### Failures of `mine`: 0 of 3 scenes" in section
-    rows = [l for l in section.split("Table 2")[1].splitlines() if re.match(r"\| \d+ \|", l)]
+    table2 = section.split("Table 2")[1].split("###")[0]
+    rows = [l for l in table2.splitlines() if re.match(r"\| \d+ \|", l)]
     assert [int(l.split("|")[1]) for l in rows] == [1, 2, 3]
     scenes = (out / "bench_mine_scenes.csv").read_text().splitlines()
     header = scenes[0].split(",")

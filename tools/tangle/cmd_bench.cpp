@@ -369,16 +369,27 @@ void RunLeaoBench(const BenchOptions& o) {
 // (the pipelines are deterministic), written to OUT/reports/, linked from OUT/index.html.
 constexpr int kWorstReports = 3;
 
-void WriteWorstReports(const Pipeline& pipeline, const std::string& name,
-                       const std::vector<BenchScene>& scenes,
+void WriteWorstReports(const BenchPipeline& bench_pipeline, const std::vector<BenchScene>& scenes,
                        const std::vector<SceneMetrics>& metrics, const BenchOptions& o,
                        std::vector<IndexLink>* links) {
+  const Pipeline& pipeline = *bench_pipeline.pipeline;
+  const std::string& name = bench_pipeline.label;
   std::vector<double> recall;
   for (const SceneMetrics& m : metrics) recall.push_back(m.micro_recall);
   for (int i : WorstScenes(recall, kWorstReports)) {
     const BenchScene& s = scenes[i];
-    const PerceptionResult result = pipeline.Run(s.cloud);
-    const SceneMetrics m = Evaluate(s.truth, s.cloud, result);
+    PerceptionResult result;
+    SceneMetrics m;
+    try {
+      result = bench_pipeline.bin_model ? pipeline.RunInBin(s.cloud, BinModelFromTruth(s.truth))
+                                        : pipeline.Run(s.cloud);
+      m = Evaluate(s.truth, s.cloud, result);
+    } catch (const std::exception& e) {
+      // An external program that fails again: its failure is already in the tables.
+      std::fprintf(stderr, "bench: no report of %s on %s seed %llu: %s\n", name.c_str(),
+                   s.truth.scene_name.c_str(), static_cast<unsigned long long>(s.seed), e.what());
+      continue;
+    }
     const std::string seed = std::to_string(s.seed);
     const std::string href = "reports/" + name + "_" + m.scene_name + "_" + seed + ".html";
     ReportOptions ro;
@@ -513,7 +524,7 @@ void RunBench(const BenchOptions& o) {
                     AggregateToCsv(rows));
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
                     SceneRowsToCsv(scenes, metrics));
-    WriteWorstReports(*pipelines[p].pipeline, names[p], scenes, metrics, o, &worst);
+    WriteWorstReports(pipelines[p], scenes, metrics, o, &worst);
   }
   if (pipelines.size() > 1) {
     md << "\n## Time ratio (median total time, " << names[0] << " / other)\n\n| tubes |";
