@@ -349,7 +349,10 @@ PYBIND11_MODULE(_core, m) {
         fs::path spec_dir;
         SceneSpec s = SpecFrom(spec, &spec_dir);
         if (seed) s.seed = *seed;
-        if (sensor) s.sensor.preset = *sensor;
+        if (sensor) {
+          cli::LoadSensorFlag(*sensor, "--sensor");  // the CLI's check and message
+          s.sensor.preset = *sensor;
+        }
         auto scene = std::make_unique<Scene>();
         {
           py::gil_scoped_release release;
@@ -428,7 +431,7 @@ PYBIND11_MODULE(_core, m) {
         py::gil_scoped_release release;
         SensorSpec s = t.sensor;
         if (sensor) {
-          s = LoadSensorPreset(*sensor);
+          s = cli::LoadSensorFlag(*sensor, "--sensor");
           s.T_world_camera = t.sensor.T_world_camera;
         }
         scene->data = RenderTruth(t, s, seed);
