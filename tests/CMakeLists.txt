@@ -41,4 +41,5 @@ add_test(NAME cluster.k8s_recipe
                  ${TANGLE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/k8s-validate/node_modules)
 set_tests_properties(cluster.slurm_recipe cluster.k8s_recipe PROPERTIES
                      LABELS cluster SKIP_RETURN_CODE 77)
-set_tests_properties(cluster.slurm_recipe PROPERTIES TIMEOUT 900)
+# Alone: its shards are sized from a timed run, which other tests running beside it would skew.
+set_tests_properties(cluster.slurm_recipe PROPERTIES TIMEOUT 1200 RUN_SERIAL TRUE)

@@ -12,7 +12,7 @@
 #   usage: slurm_test.sh SOURCE_DIR TANGLE_PROGRAM
 # Exit 0 pass, 1 fail, 77 skipped (only when the Slurm or munge daemons cannot start here, and
 # never under CI=true).
-# Takes ~4 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
+# Takes ~4-6 minutes, mostly Slurm's own delays: a requeued job waits 121 s before it may start.
 set -uo pipefail
 src=${1:?source dir}
 tangle=${2:?tangle program}
@@ -25,19 +25,20 @@ kTimeLimitMin=1  # Slurm's smallest time limit
 # 40 s under a 1-minute limit a running task is warned at the first pass after it started.
 # Shard 1 is submitted ~8 s before a pass, so its first run is warned a few seconds in (the
 # scene in flight is finished); a requeued run starts ~121 s after the requeue, ~25 s before a
-# pass. Shard 1 gets ~15 s of work: more than its first run does, and done by its second (or
-# third) run.
+# pass. Shard 1 gets ~40 s of work, so that its first run is still busy at the first pass even
+# when scenes run 2-3x faster than calibrated or the job starts just after a pass (a 15 s
+# shard finished unwarned in a loaded CI run); it is done by its second or third run.
 kWarnLeadS=40
 kSubmitBeforePassS=8
 kPassPeriodS=30
-kShardWorkS=15
+kShardWorkS=40
 kMaxRequeues=3
 kMinScenesPerShard=5
 # The hard-limit task: far more work than one run under the limit (Slurm kills at the first
 # 30 s pass after the limit, so at 60-90 s), which it would take minutes to finish.
 kLimitScenes=400
 kLimitDeadlineS=330
-kMergeDeadlineS=720
+kMergeDeadlineS=900
 
 start_s=$(date +%s)
 work=$(mktemp -d "${TMPDIR:-/tmp}/tangle-slurm-test.XXXXXX")
