@@ -25,13 +25,13 @@ kTimeLimitMin=1  # Slurm's smallest time limit
 # 40 s under a 1-minute limit a running task is warned at the first pass after it started.
 # Shard 1 is submitted ~8 s before a pass, so its first run is warned a few seconds in (the
 # scene in flight is finished); a requeued run starts ~121 s after the requeue, ~25 s before a
-# pass. Shard 1 gets ~40 s of work, so that its first run is still busy at the first pass even
-# when scenes run 2-3x faster than calibrated or the job starts just after a pass (a 15 s
-# shard finished unwarned in a loaded CI run); it is done by its second or third run.
+# pass. Shard 1 gets ~30 s of work: its first run is still busy at the first pass even when
+# scenes run 3x faster than calibrated (a 15 s shard finished unwarned in a loaded run), and
+# the ~80 s of its first four runs (3 requeues) leave a 2.5x margin the other way.
 kWarnLeadS=40
 kSubmitBeforePassS=8
 kPassPeriodS=30
-kShardWorkS=40
+kShardWorkS=30
 kMaxRequeues=3
 kMinScenesPerShard=5
 # The hard-limit task: far more work than one run under the limit (Slurm kills at the first
@@ -140,16 +140,21 @@ if submit --outputs none --logs "$work/logs-missing" "$kSpec" 2 "$work/missing" 
 fi
 
 echo "== 2. time each scene here, to size the shards ($(elapsed))"
-# Two single-thread runs side by side, as the two shards will run.
-t0=$(now_ms)
-calibration_pids=()
-for k in 0 1; do
-  "$tangle" dataset "$kSpec" --count 6 --shard "$k/2" --threads 1 --outputs none -q \
-    -o "$work/calibrate" >/dev/null &
-  calibration_pids+=($!)
+# Two single-thread runs side by side, as the two shards will run; twice, keeping the faster
+# round (a round that met a burst of load elsewhere overstates the time a scene takes).
+scene_ms=
+for round in 1 2; do
+  t0=$(now_ms)
+  calibration_pids=()
+  for k in 0 1; do
+    "$tangle" dataset "$kSpec" --count 6 --shard "$k/2" --threads 1 --outputs none -q \
+      -o "$work/calibrate-$round" >/dev/null &
+    calibration_pids+=($!)
+  done
+  for p in "${calibration_pids[@]}"; do wait "$p" || fail "calibration run failed"; done
+  ms=$((($(now_ms) - t0) / 3))
+  [ -z "$scene_ms" ] || [ "$ms" -lt "$scene_ms" ] && scene_ms=$ms
 done
-for p in "${calibration_pids[@]}"; do wait "$p" || fail "calibration run failed"; done
-scene_ms=$((($(now_ms) - t0) / 3))
 per_shard=$(((kShardWorkS * 1000 + scene_ms - 1) / scene_ms))
 [ "$per_shard" -ge "$kMinScenesPerShard" ] || per_shard=$kMinScenesPerShard
 count=$((2 * per_shard))
