@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "half_zivid.h"
 #include "tangle/perception/analytic_cloud.h"
 #include "tangle/perception/bin_model.h"
 #include "tangle/perception/evaluation.h"
@@ -19,24 +20,10 @@
 namespace tangle {
 namespace {
 
+using test::HalfParams;
+using test::HalfZividScene;
+
 constexpr double kTubeRadius_m = 0.0125;  // paper §3.1
-
-AnalyticScene HalfZividScene(std::uint64_t seed) {
-  AnalyticScene scene;
-  scene.intrinsics.width = 960;
-  scene.intrinsics.height = 600;
-  scene.intrinsics.fx = scene.intrinsics.fy = 1365.0;
-  scene.intrinsics.cx = 479.5;
-  scene.intrinsics.cy = 299.5;
-  scene.seed = seed;
-  return scene;
-}
-
-OrganizedParams HalfParams() {
-  OrganizedParams p;
-  p.grid.stride_px = 2;  // stride 2 on the half-size image = stride 4 on the full one
-  return p;
-}
 
 AnalyticTube Straight(const AnalyticScene& s, double x0, double y0, double x1, double y1,
                       double axis_height_m) {

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "half_zivid.h"
 #include "tangle/perception/analytic_cloud.h"
 #include "tangle/perception/organized_pipeline.h"
 #include "tangle/perception/pipeline.h"
@@ -18,6 +19,9 @@
 namespace tangle {
 namespace {
 
+using test::HalfParams;
+using test::HalfZividScene;
+
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTubeRadius_m = 0.0125;          // paper §3.1
 constexpr double kLengthTolerance_m = 0.02;       // as the paper pipeline's tests (issue 5)
@@ -25,24 +29,6 @@ constexpr double kAxisTolerance_rad = 2.0 * kPi / 180.0;
 // Gauss-Newton on exact points converges to rounding: 1e-6 m is far above float rounding
 // (1e-7 m at 1 m) and far below any modelling error.
 constexpr double kRefineTolerance_m = 1e-6;
-
-AnalyticScene HalfZividScene(std::uint64_t seed) {
-  AnalyticScene scene;
-  scene.intrinsics.width = 960;
-  scene.intrinsics.height = 600;
-  scene.intrinsics.fx = scene.intrinsics.fy = 1365.0;
-  scene.intrinsics.cx = 479.5;
-  scene.intrinsics.cy = 299.5;
-  scene.seed = seed;
-  return scene;
-}
-
-// Stride 2 on the half-size image = stride 4 on the full-size one.
-OrganizedParams HalfParams() {
-  OrganizedParams p;
-  p.grid.stride_px = 2;
-  return p;
-}
 
 AnalyticTube TubeOnFloor(const AnalyticScene& s, double x0, double y0, double x1, double y1) {
   AnalyticTube t;
