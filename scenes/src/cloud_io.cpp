@@ -1,6 +1,7 @@
 // Point cloud files. PLY is read and written here (the reader must name the byte offset and
 // element where a file is wrong, and reject truncated data or a lying vertex count, which
 // PCL's PLY reader reports only as a console message); PCD goes through PCL's io.
+#include <pcl/common/io.h>
 #include <pcl/console/print.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/point_types.h>
@@ -10,6 +11,7 @@
 #include <atomic>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -582,6 +584,32 @@ void CheckPcdHeader(const fs::path& path) {
                        std::to_string(size_list[i]) + " (expected 4 or 8)");
     }
   }
+  // The fields tangle reads, each once with COUNT 1: x, y, z as floats and an optional
+  // integer label. (PCL's point conversion matches a field by name and type, so an integer x
+  // was read as 0 for every point and a float label as no label at all.)
+  for (const std::string name : {"x", "y", "z", "label"}) {
+    const auto n = std::count(field_list.begin(), field_list.end(), name);
+    if (n > 1) {
+      throw InputError(file + ": PCD header FIELDS names field " + name + " " +
+                       std::to_string(n) + " times");
+    }
+  }
+  for (std::size_t i = 0; i < fields; ++i) {
+    const std::string& name = field_list[i];
+    const bool coordinate = name == "x" || name == "y" || name == "z";
+    if (!coordinate && name != "label") continue;
+    const long long count = count_list.empty() ? 1 : count_list[i];
+    const std::string what = file + ": PCD field " + name + ": ";
+    if (count != 1) throw InputError(what + "COUNT " + std::to_string(count) + ": expected 1");
+    if (coordinate && type_list[i] != "F") {
+      throw InputError(what + "TYPE " + type_list[i] + " SIZE " + std::to_string(size_list[i]) +
+                       ": expected TYPE F (coordinates are floats)");
+    }
+    if (!coordinate && type_list[i] == "F") {
+      throw InputError(what + "TYPE F SIZE " + std::to_string(size_list[i]) +
+                       ": expected TYPE U or I (a tube label is an integer)");
+    }
+  }
   if (width <= 0 || height <= 0 || points < 0 || width * height != points) {
     throw InputError(file + ": PCD header WIDTH x HEIGHT (" + std::to_string(width) + " x " +
                      std::to_string(height) + ") disagrees with POINTS " +
@@ -657,6 +685,27 @@ void CheckPcdHeader(const fs::path& path) {
   }
 }
 
+// One value of a PCD field of PCL datatype `datatype` (native byte order, as PCL stores it).
+double PcdFieldValue(const std::uint8_t* p, std::uint8_t datatype) {
+  const auto get = [p](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return static_cast<double>(v);
+  };
+  switch (datatype) {
+    case pcl::PCLPointField::INT8: return get(std::int8_t{});
+    case pcl::PCLPointField::UINT8: return get(std::uint8_t{});
+    case pcl::PCLPointField::INT16: return get(std::int16_t{});
+    case pcl::PCLPointField::UINT16: return get(std::uint16_t{});
+    case pcl::PCLPointField::INT32: return get(std::int32_t{});
+    case pcl::PCLPointField::UINT32: return get(std::uint32_t{});
+    case pcl::PCLPointField::INT64: return get(std::int64_t{});
+    case pcl::PCLPointField::UINT64: return get(std::uint64_t{});
+    case pcl::PCLPointField::FLOAT32: return get(float{});
+    case pcl::PCLPointField::FLOAT64: return get(double{});
+    default: return std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
 Cloud ReadPcd(const fs::path& path) {
   CheckPcdHeader(path);
   CheckPcdDataStart(path);
@@ -667,31 +716,56 @@ Cloud ReadPcd(const fs::path& path) {
   const int rc = reader.read(path.string(), blob);
   pcl::console::setVerbosityLevel(level);
   if (rc < 0) throw InputError(path.string() + ": cannot parse PCD file (malformed or truncated)");
-  bool has_x = false, has_y = false, has_z = false, has_label = false;
+  const pcl::PCLPointField* field_x = nullptr;
+  const pcl::PCLPointField* field_y = nullptr;
+  const pcl::PCLPointField* field_z = nullptr;
+  const pcl::PCLPointField* field_label = nullptr;
   for (const auto& f : blob.fields) {
-    has_x |= f.name == "x";
-    has_y |= f.name == "y";
-    has_z |= f.name == "z";
-    has_label |= f.name == "label";
+    if (f.name == "x") field_x = &f;
+    if (f.name == "y") field_y = &f;
+    if (f.name == "z") field_z = &f;
+    if (f.name == "label") field_label = &f;
   }
-  if (!has_x || !has_y || !has_z) throw InputError(path.string() + ": PCD lacks x, y or z fields");
-  Cloud cloud;
-  pcl::PointCloud<pcl::PointXYZ> xyz;
-  pcl::fromPCLPointCloud2(blob, xyz);
-  cloud.points.resize(xyz.size());
-  for (std::size_t i = 0; i < xyz.size(); ++i) {
-    cloud.points[i] = Vec3f(xyz[i].x, xyz[i].y, xyz[i].z);
+  if (!field_x || !field_y || !field_z) {
+    throw InputError(path.string() + ": PCD lacks x, y or z fields");
   }
-  if (has_label) {
-    pcl::PointCloud<pcl::PointXYZL> xyzl;
-    pcl::fromPCLPointCloud2(blob, xyzl);
-    cloud.labels.resize(xyzl.size());
-    for (std::size_t i = 0; i < xyzl.size(); ++i) {
-      cloud.labels[i] = static_cast<std::uint16_t>(xyzl[i].label);
+  // Read the fields from PCL's blob directly (CheckPcdHeader has fixed their types), so that
+  // double coordinates and labels of any integer size are read, not dropped.
+  const std::size_t n = static_cast<std::size_t>(blob.width) * blob.height;
+  if (blob.data.size() < n * blob.point_step) {
+    throw InputError(path.string() + ": cannot parse PCD file (data shorter than the header)");
+  }
+  for (const pcl::PCLPointField* f : {field_x, field_y, field_z, field_label}) {
+    if (f && f->offset + pcl::getFieldSize(f->datatype) > blob.point_step) {
+      throw InputError(path.string() + ": PCD field " + f->name + " lies outside the point record");
     }
   }
-  cloud.width = static_cast<int>(xyz.width);
-  cloud.height = static_cast<int>(xyz.height);
+  const auto value = [&](const pcl::PCLPointField& f, std::size_t i) -> double {
+    const std::uint8_t* p = blob.data.data() + i * blob.point_step + f.offset;
+    return PcdFieldValue(p, f.datatype);
+  };
+  Cloud cloud;
+  cloud.points.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    cloud.points[i] = Vec3f(static_cast<float>(value(*field_x, i)),
+                            static_cast<float>(value(*field_y, i)),
+                            static_cast<float>(value(*field_z, i)));
+  }
+  if (field_label) {
+    cloud.labels.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double label = value(*field_label, i);
+      if (!(label >= 0 && label <= std::numeric_limits<std::uint16_t>::max())) {
+        char text[32];
+        std::snprintf(text, sizeof text, "%.17g", label);
+        throw InputError(path.string() + ": point " + std::to_string(i) + ": label " + text +
+                         " outside [0, 65535]");
+      }
+      cloud.labels[i] = static_cast<std::uint16_t>(label);
+    }
+  }
+  cloud.width = static_cast<int>(blob.width);
+  cloud.height = static_cast<int>(blob.height);
   if (cloud.empty()) throw InputError(path.string() + ": contains no points");
   if (!cloud.IsOrganized()) {
     cloud.width = static_cast<int>(cloud.size());

@@ -276,6 +276,9 @@ TEST_F(Harden, PcdUnknownTypeAndBadAsciiRows) {
   ExpectBadCloud("abc.pcd", AsciiPcd("TYPE F F F U", 2, "0 0 0.8 2\nabc 0 0.8 2\n"),
                  {"line 13", "\"abc\" is not a number"});
   ExpectBadCloud("few.pcd", AsciiPcd("TYPE F F F U", 3, ok_rows), {"3 points", "2 rows"});
+  // Was: read with every coordinate 0 (PCL converts only a field of the point type's type).
+  ExpectBadCloud("int.pcd", AsciiPcd("TYPE I I I U", 2, "0 0 1 2\n1 0 1 2\n"),
+                 {"PCD field x", "TYPE I SIZE 4", "expected TYPE F"});
 }
 
 TEST_F(Harden, PerceiveIntoAnExistingFolder) {

@@ -190,6 +190,49 @@ TEST(CloudIo, PcdDataThatPclReadsAsHeaderRejected) {
   EXPECT_EQ(ReadCloud(dir / "g.pcd", {Units::kMetres}).size(), 2u);
 }
 
+// PCL converts a field to a point type only when name and type both match, so an integer x
+// used to be read as 0 for every point, a double x likewise, and a 16-bit label as no label.
+// tangle now reads float and double coordinates and any integer label, and rejects the rest.
+TEST(CloudIo, PcdFieldTypesAreReadOrRejectedNeverZeroed) {
+  test::TempDir dir;
+  const auto pcd = [](const std::string& size, const std::string& type, const std::string& rows) {
+    return "VERSION 0.7\nFIELDS x y z label\nSIZE " + size + "\nTYPE " + type +
+           "\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n" + rows;
+  };
+  const std::string rows = "0.25 -0.5 1.5 3\n0.125 0 0.75 65535\n";
+  test::WriteText(dir / "d.pcd", pcd("8 8 8 2", "F F F U", rows));
+  const Cloud c = ReadCloud(dir / "d.pcd", {Units::kMetres});
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.points[0], Vec3f(0.25f, -0.5f, 1.5f));
+  EXPECT_EQ(c.points[1], Vec3f(0.125f, 0.f, 0.75f));
+  ASSERT_TRUE(c.HasLabels());
+  EXPECT_EQ(c.labels[0], 3);
+  EXPECT_EQ(c.labels[1], 65535);
+
+  test::WriteText(dir / "i.pcd", pcd("4 4 4 4", "I F F U", rows));
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "i.pcd"); }),
+              HasSubstr("i.pcd: PCD field x: TYPE I SIZE 4: expected TYPE F"));
+  test::WriteText(dir / "u.pcd", pcd("4 4 2 4", "F F U U", rows));
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "u.pcd"); }), HasSubstr("PCD field z: TYPE U SIZE 2"));
+  test::WriteText(dir / "fl.pcd", pcd("4 4 4 4", "F F F F", rows));
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "fl.pcd"); }),
+              HasSubstr("PCD field label: TYPE F SIZE 4: expected TYPE U or I"));
+  test::WriteText(dir / "big.pcd", pcd("4 4 4 4", "F F F U", "0 0 1 65536\n0 0 1 0\n"));
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "big.pcd"); }),
+              HasSubstr("big.pcd: point 0: label 65536 outside [0, 65535]"));
+  test::WriteText(dir / "neg.pcd", pcd("4 4 4 4", "F F F I", "0 0 1 0\n0 0 1 -1\n"));
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "neg.pcd"); }), HasSubstr("point 1: label -1 outside"));
+  test::WriteText(dir / "twice.pcd",
+                  "VERSION 0.7\nFIELDS x y z x\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
+                  "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1 2\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "twice.pcd"); }), HasSubstr("names field x 2 times"));
+  test::WriteText(dir / "count.pcd",
+                  "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 2 1\n"
+                  "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 0 1\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "count.pcd"); }),
+              HasSubstr("PCD field y: COUNT 2: expected 1"));
+}
+
 TEST(CloudIo, EmptyAndMissingCloudsRejected) {
   test::TempDir dir;
   test::WriteText(dir / "e.ply",
