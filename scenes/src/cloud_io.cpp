@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -521,10 +522,16 @@ void CheckPcdHeader(const fs::path& path) {
     const std::size_t eol = data.find('\n', pos);
     if (eol == std::string::npos) break;
     std::string line = data.substr(pos, eol - pos);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
     pos = eol + 1;
     ++line_no;
-    if (line.empty() || line[0] == '#') continue;
+    if (line.empty()) continue;  // PCL skips only truly empty lines
+    // PCL ends its header at a line that does not start with a keyword (a blank, a lone
+    // carriage return) and then reads from the wrong place: a segfault found by fuzzing.
+    if (std::isspace(static_cast<unsigned char>(line[0]))) {
+      fail("starts with a blank \"" + Printable(line) + "\" (PCL would end the header here)");
+    }
+    if (line.back() == '\r') line.pop_back();
+    if (line[0] == '#') continue;
     std::istringstream ls(line);
     std::string key, tok;
     ls >> key;

@@ -233,6 +233,23 @@ TEST(CloudIo, PcdFieldTypesAreReadOrRejectedNeverZeroed) {
               HasSubstr("PCD field y: COUNT 2: expected 1"));
 }
 
+// Found by tests/fuzz (corpus/pcd/regression_carriage_return_line.pcd): PCL ends its header
+// at a line holding only "\r" (or starting with a blank) and then segfaults reading the data.
+TEST(CloudIo, PcdHeaderLineStartingWithABlankRejected) {
+  test::TempDir dir;
+  const std::string header =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\n"
+      "POINTS 1\nDATA ascii\n0 0 1\n";
+  test::WriteText(dir / "cr.pcd", "\r\n" + header);
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "cr.pcd"); }),
+              HasSubstr("cr.pcd: PCD header line 1: starts with a blank \"\\r\""));
+  test::WriteText(dir / "sp.pcd", " " + header);
+  EXPECT_THAT(ErrorOf([&] { ReadCloud(dir / "sp.pcd"); }),
+              HasSubstr("sp.pcd: PCD header line 1: starts with a blank \" VERSION 0.7\""));
+  test::WriteText(dir / "ok.pcd", "\n# a comment\r\n" + header);  // as PCL reads it
+  EXPECT_EQ(ReadCloud(dir / "ok.pcd", {Units::kMetres}).size(), 1u);
+}
+
 TEST(CloudIo, EmptyAndMissingCloudsRejected) {
   test::TempDir dir;
   test::WriteText(dir / "e.ply",
