@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <string>
 
+#include "../scenes/test_util.h"
 #include "cli_util.h"
 
 namespace tangle {
@@ -16,9 +17,8 @@ using test::LineCount;
 using test::RunCli;
 
 TEST(FullBinCli, BadCountsAreRejectedBeforeAnythingIsWritten) {
-  const fs::path scratch = fs::temp_directory_path() / "tangle_full_bin_cli_counts";
-  fs::remove_all(scratch);
-  fs::create_directories(scratch);
+  const test::TempDir dir;
+  const fs::path& scratch = dir.path();
   const fs::path out = scratch / "bench";
   for (const std::string counts : {"15,x", "0", "20,20", ",", "3.5"}) {
     SCOPED_TRACE(counts);
@@ -29,7 +29,6 @@ TEST(FullBinCli, BadCountsAreRejectedBeforeAnythingIsWritten) {
     EXPECT_EQ(LineCount(r.err), 1) << r.err;
     EXPECT_FALSE(fs::exists(out));
   }
-  fs::remove_all(scratch);
 }
 
 }  // namespace

@@ -465,6 +465,19 @@ TEST_F(Harden, BenchLeaoOnOneScene) {
   const std::string csv = ReadFile(out_ / "bench_leao.csv");
   EXPECT_THAT(csv, HasSubstr("organized,leao2022-gazebo,A3,1,"));
   EXPECT_TRUE(fs::exists(out_ / "bench_leao.md"));
+  // The index page (issue 22): caption, tables, and a link to the one scene's report.
+  EXPECT_THAT(r.out, HasSubstr("index: " + out_.string() + "/index.html"));
+  const std::string index = ReadFile(out_ / "index.html");
+  EXPECT_THAT(index, HasSubstr("1 Leão 2022 scenes (sets A3), pipelines organized, sensors "
+                               "leao2022-gazebo"));
+  EXPECT_THAT(index, HasSubstr("machine: "));
+  EXPECT_THAT(index, HasSubstr("<table"));
+  EXPECT_THAT(index, HasSubstr("<td>A3</td>"));
+  const std::string report = "reports/organized_leao2022-gazebo_leao2022_A3_1_1.html";
+  EXPECT_THAT(index, HasSubstr("href=\"" + report));
+  ASSERT_TRUE(fs::exists(out_ / report)) << r.err;
+  EXPECT_THAT(ReadFile(out_ / report), HasSubstr("from tangle bench --leao: A3/1.txt under sensor "
+                                                 "leao2022-gazebo, noise seed 1"));
 }
 
 TEST_F(Harden, ImportLeaoResettledWithAnotherSensor) {

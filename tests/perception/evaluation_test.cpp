@@ -7,10 +7,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -612,9 +614,10 @@ TEST(EvaluationInputs, IndicesOfAnotherCloudAreIgnoredAndGeometryScored) {
 /// A scene folder as tangle generate + perceive leave it, in a fresh temporary folder.
 std::filesystem::path WriteSceneFolder(const Scene& s, const PerceptionResult& r,
                                        const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  // mkdtemp: two runs of the suite on one machine never share the folder.
+  std::string pattern = (std::filesystem::path(::testing::TempDir()) / (name + "_XXXXXX")).string();
+  if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp " + pattern);
+  const std::filesystem::path dir = pattern;
   WriteFileAtomic(dir / "truth.json", GroundTruthToJsonText(s.truth));
   WritePcd(dir / "cloud.pcd", s.cloud);
   WriteTubesJson(dir / "tubes.json", r, "");

@@ -10,6 +10,7 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
+#include "../scenes/test_util.h"
 #include "tangle/perception/analytic_cloud.h"
 #include "tangle/perception/filtering.h"
 #include "tangle/perception/paper_pipeline.h"
@@ -166,8 +167,7 @@ TEST(PaperPipeline, MillimetreCloudWithNansGivesTheSameTubes) {
       pcd.points[i] = pcl::PointXYZ(p.x(), p.y(), p.z());
     }
   }
-  const auto dir = std::filesystem::temp_directory_path() / "tangle_perception_units_test";
-  std::filesystem::create_directories(dir);
+  const test::TempDir dir;
   const auto path = dir / "cloud_mm.pcd";
   ASSERT_EQ(pcl::io::savePCDFileBinary(path.string(), pcd), 0);
   Cloud holes_m = cloud_m;
@@ -196,7 +196,6 @@ TEST(PaperPipeline, MillimetreCloudWithNansGivesTheSameTubes) {
       }
     }
   }
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../scenes/test_util.h"
 #include "tangle/perception/analytic_cloud.h"
 #include "tangle/perception/params.h"
 #include "tangle/perception/tubes_io.h"
@@ -22,13 +23,8 @@ namespace fs = std::filesystem;
 
 class TubesIo : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tangle_tubes_io_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  test::TempDir tmp_;
+  const fs::path& dir_ = tmp_.path();
 };
 
 PerceptionResult SampleResult() {

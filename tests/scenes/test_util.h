@@ -2,28 +2,38 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include <filesystem>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 
 namespace tangle::test {
 
-/// A fresh empty folder under the system temp dir, removed when the object dies.
+/// A fresh empty folder under the system temp dir, removed when the object dies. Named after
+/// the test and made by mkdtemp, so two runs of the suite on one machine (two worktrees, two
+/// ctest invocations) never share one. `tag` tells apart two folders of one test.
 class TempDir {
  public:
-  TempDir() {
+  explicit TempDir(const std::string& tag = "") {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     std::string name = std::string("tangle_") + (info ? info->test_suite_name() : "t") + "_" +
-                       (info ? info->name() : "x") + "_" + std::to_string(::getpid());
+                       (info ? info->name() : "x") + (tag.empty() ? "" : "_" + tag);
     for (auto& c : name) {
       if (c == '/') c = '_';
     }
-    path_ = std::filesystem::temp_directory_path() / name;
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
+    std::string pattern = (std::filesystem::temp_directory_path() / (name + "_XXXXXX")).string();
+    if (::mkdtemp(pattern.data()) == nullptr) {
+      throw std::runtime_error("mkdtemp " + pattern + ": " + std::strerror(errno));
+    }
+    path_ = pattern;
   }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
   ~TempDir() {
     std::error_code ec;
     std::filesystem::remove_all(path_, ec);
