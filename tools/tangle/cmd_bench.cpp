@@ -4,9 +4,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <map>
 #include <sstream>
 
@@ -268,6 +270,61 @@ void MakeBenchPipelines(const BenchOptions& o, std::vector<std::string>* names,
   }
 }
 
+// Reports of the scenes with the lowest micro-recall, for the index page: perceived again
+// (the pipelines are deterministic), written to OUT/reports/<file_label>_<scene>_<seed>.html,
+// linked from OUT/index.html. `rerun(i)` is the report's subtitle for scene i: how to get the
+// scene again.
+constexpr int kWorstReports = 3;
+
+void WriteWorstReports(const Pipeline& pipeline, bool bin_model, const std::string& name,
+                       const std::string& file_label, const std::vector<BenchScene>& scenes,
+                       const std::vector<SceneMetrics>& metrics, const std::string& out,
+                       const std::function<std::string(std::size_t)>& rerun,
+                       std::vector<IndexLink>* links) {
+  std::vector<double> recall;
+  for (const SceneMetrics& m : metrics) recall.push_back(m.micro_recall);
+  for (int i : WorstScenes(recall, kWorstReports)) {
+    const BenchScene& s = scenes[i];
+    PerceptionResult result;
+    SceneMetrics m;
+    try {
+      result = bin_model ? pipeline.RunInBin(s.cloud, BinModelFromTruth(s.truth))
+                         : pipeline.Run(s.cloud);
+      m = Evaluate(s.truth, s.cloud, result);
+    } catch (const std::exception& e) {
+      // An external program that fails again: its failure is already in the tables.
+      std::fprintf(stderr, "bench: no report of %s on %s seed %llu: %s\n", name.c_str(),
+                   s.truth.scene_name.c_str(), static_cast<unsigned long long>(s.seed), e.what());
+      continue;
+    }
+    const std::string seed = std::to_string(s.seed);
+    const std::string href = "reports/" + file_label + "_" + m.scene_name + "_" + seed + ".html";
+    ReportOptions ro;
+    ro.title = m.scene_name + " seed " + seed + ", pipeline " + name;
+    ro.subtitle = rerun(i);
+    try {
+      std::filesystem::create_directories(std::filesystem::path(out) / "reports");
+      WriteReport(std::filesystem::path(out) / href, s.truth, s.cloud, result, m, ro);
+    } catch (const InputError& e) {  // three.js missing: the tables are still complete
+      std::fprintf(stderr, "bench: no scene reports: %s\n", e.what());
+      return;
+    }
+    char note[160];
+    std::snprintf(note, sizeof note, "micro-recall %.3f, %d of %d visible tubes correct, %d partial",
+                  m.micro_recall, m.correct_count, m.visible_tube_count, m.partial_count);
+    links->push_back({href + FirstFailureAnchor(m), name + ": " + m.scene_name + " seed " + seed, note});
+  }
+}
+
+// A preset name or JSON path as part of a file name: letters, digits, '-', '_' and '.' kept.
+std::string FileLabel(const std::string& text) {
+  std::string out = text;
+  for (char& c : out) {
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
+  }
+  return out;
+}
+
 // `tangle bench --leao ROOT`: every ROOT/<SET>/<ID>.txt, each sensor, each pipeline.
 void RunLeaoBench(const BenchOptions& o) {
   namespace fs = std::filesystem;
@@ -289,6 +346,7 @@ void RunLeaoBench(const BenchOptions& o) {
   fs::create_directories(o.out, ec);
   if (ec) throw InputError(o.out + ": cannot create output folder: " + ec.message());
   std::ostringstream md, csv;
+  std::vector<IndexLink> worst;
   md << "# tangle bench --leao\n\n" << files.size()
      << " Leão 2022 scenes (Robotics 11(2):46, BSD-3), each perceived " << o.repeats
      << " times (median total time). Counts are totals over the set's scenes.\n";
@@ -317,9 +375,10 @@ void RunLeaoBench(const BenchOptions& o) {
       const Pipeline& pipeline = external ? *given[p].pipeline : *height_pipeline;
       std::map<std::string, SetRow> rows;
       ExternalLog log;
+      std::vector<SceneMetrics> metrics;
       for (std::size_t i = 0; i < scenes.size(); ++i) {
-        const SceneMetrics m =
-            RunScene(pipeline, scenes[i], o.repeats, given[p].bin_model, &log);
+        metrics.push_back(RunScene(pipeline, scenes[i], o.repeats, given[p].bin_model, &log));
+        const SceneMetrics& m = metrics.back();
         SetRow& r = rows[set_of[i]];
         r.set = set_of[i];
         ++r.scenes;
@@ -358,56 +417,35 @@ void RunLeaoBench(const BenchOptions& o) {
         csv << line;
       }
       if (external) md << FailuresMarkdown(name + "_" + preset, log, scenes.size(), o.out);
+      WriteWorstReports(pipeline, given[p].bin_model, name + ", sensor " + preset,
+                        FileLabel(name + "_" + preset), scenes, metrics, o.out,
+                        [&](std::size_t i) {
+                          return "from tangle bench --leao: " + files[i].first + "/" +
+                                 files[i].second.filename().string() +
+                                 " under sensor " + preset + ", noise seed " +
+                                 std::to_string(o.seed) + ", pipeline " + name;
+                        }, &worst);
     }
   }
   WriteFileAtomic(fs::path(o.out) / "bench_leao.md", md.str());
   WriteFileAtomic(fs::path(o.out) / "bench_leao.csv", csv.str());
-  std::printf("%s\nwrote %s/bench_leao.md and bench_leao.csv\n", md.str().c_str(), o.out.c_str());
-}
-
-// Reports of the scenes with the lowest micro-recall, for the index page: perceived again
-// (the pipelines are deterministic), written to OUT/reports/, linked from OUT/index.html.
-constexpr int kWorstReports = 3;
-
-void WriteWorstReports(const BenchPipeline& bench_pipeline, const std::vector<BenchScene>& scenes,
-                       const std::vector<SceneMetrics>& metrics, const BenchOptions& o,
-                       std::vector<IndexLink>* links) {
-  const Pipeline& pipeline = *bench_pipeline.pipeline;
-  const std::string& name = bench_pipeline.label;
-  std::vector<double> recall;
-  for (const SceneMetrics& m : metrics) recall.push_back(m.micro_recall);
-  for (int i : WorstScenes(recall, kWorstReports)) {
-    const BenchScene& s = scenes[i];
-    PerceptionResult result;
-    SceneMetrics m;
-    try {
-      result = bench_pipeline.bin_model ? pipeline.RunInBin(s.cloud, BinModelFromTruth(s.truth))
-                                        : pipeline.Run(s.cloud);
-      m = Evaluate(s.truth, s.cloud, result);
-    } catch (const std::exception& e) {
-      // An external program that fails again: its failure is already in the tables.
-      std::fprintf(stderr, "bench: no report of %s on %s seed %llu: %s\n", name.c_str(),
-                   s.truth.scene_name.c_str(), static_cast<unsigned long long>(s.seed), e.what());
-      continue;
-    }
-    const std::string seed = std::to_string(s.seed);
-    const std::string href = "reports/" + name + "_" + m.scene_name + "_" + seed + ".html";
-    ReportOptions ro;
-    ro.title = m.scene_name + " seed " + seed + ", pipeline " + name;
-    ro.subtitle = "from tangle bench; the scene again: tangle run " + m.scene_name + " --seed " +
-                  seed + (o.sensor.empty() ? "" : " --sensor " + o.sensor) + " --pipeline " + name;
-    try {
-      std::filesystem::create_directories(std::filesystem::path(o.out) / "reports");
-      WriteReport(std::filesystem::path(o.out) / href, s.truth, s.cloud, result, m, ro);
-    } catch (const InputError& e) {  // three.js missing: the tables are still complete
-      std::fprintf(stderr, "bench: no scene reports: %s\n", e.what());
-      return;
-    }
-    char note[160];
-    std::snprintf(note, sizeof note, "micro-recall %.3f, %d of %d visible tubes correct, %d partial",
-                  m.micro_recall, m.correct_count, m.visible_tube_count, m.partial_count);
-    links->push_back({href + FirstFailureAnchor(m), name + ": " + m.scene_name + " seed " + seed, note});
+  std::string sets, pipelines, sensor_list;
+  for (std::size_t i = 0; i < files.size(); ++i) {  // sorted by set
+    if (i == 0 || files[i].first != files[i - 1].first) sets += (i ? ", " : "") + files[i].first;
   }
+  for (const auto& n : names) pipelines += (pipelines.empty() ? "" : ", ") + n;
+  for (const auto& preset : sensors) sensor_list += (sensor_list.empty() ? "" : ", ") + preset;
+  IndexPage page;
+  page.title = "tangle bench --leao";
+  page.caption = std::to_string(files.size()) + " Leão 2022 scenes (sets " + sets +
+                 "), pipelines " + pipelines + ", sensors " + sensor_list + ", noise seed " +
+                 std::to_string(o.seed) + ", " + std::to_string(o.repeats) +
+                 " timed runs per scene; " + MachineAndDate();
+  page.markdown = md.str();
+  page.worst = worst;
+  WriteIndexHtml(fs::path(o.out) / "index.html", page);
+  std::printf("%s\nwrote %s/bench_leao.md and bench_leao.csv\n", md.str().c_str(), o.out.c_str());
+  std::printf("index: %s/index.html\n", o.out.c_str());
 }
 
 // OUT/bench.png (tools/plot_bench.sh, gnuplot) and OUT/index.html with the tables, the plot
@@ -524,7 +562,15 @@ void RunBench(const BenchOptions& o) {
                     AggregateToCsv(rows));
     WriteFileAtomic(std::filesystem::path(o.out) / ("bench_" + names[p] + "_scenes.csv"),
                     SceneRowsToCsv(scenes, metrics));
-    WriteWorstReports(pipelines[p], scenes, metrics, o, &worst);
+    const std::string& label = pipelines[p].label;
+    WriteWorstReports(*pipelines[p].pipeline, pipelines[p].bin_model, label, label, scenes,
+                      metrics, o.out, [&](std::size_t i) {
+                        const std::string& scene_name = scenes[i].truth.scene_name;
+                        return "from tangle bench; the scene again: tangle run " + scene_name +
+                               " --seed " + std::to_string(scenes[i].seed) +
+                               (o.sensor.empty() ? "" : " --sensor " + o.sensor) +
+                               " --pipeline " + label;
+                      }, &worst);
   }
   if (pipelines.size() > 1) {
     md << "\n## Time ratio (median total time, " << names[0] << " / other)\n\n| tubes |";
