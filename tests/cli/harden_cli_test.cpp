@@ -6,8 +6,11 @@
 // import-leao --resettle / --sensor), on tiny scenes: one or two tubes, a 480 x 300 sensor.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/mount.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -418,6 +421,40 @@ TEST_F(Harden, EvaluateReproducesTheMetricsOfRun) {
   }
 }
 
+// A radius within the limits (<= 0.5 m) but 40 times the tube's is scored, not rejected: the
+// limit bounds arithmetic and memory, and a tube is correct by its centreline (DESIGN §9, as
+// in the paper), so the cylinders keep their status and the radius error says what is wrong
+// (docs/limits.md, "Plausible values are scored, not rejected").
+TEST_F(Harden, EvaluateScoresAnImplausibleRadiusAndReportsIt) {
+  const fs::path scene = CopyScene("scene");
+  const Json before = Json::parse(ReadFile(scene / "metrics.json"));
+  const Json truth = Json::parse(ReadFile(scene / "truth.json"));
+  Json tubes = Json::parse(ReadFile(scene / "tubes.json"));
+  int k = -1;  // a true tube whose correct perceived tube is the one made fat
+  for (std::size_t i = 0; i < before["tubes"].size(); ++i) {
+    if (before["tubes"][i]["status"] == "correct") {
+      k = static_cast<int>(i);
+      break;
+    }
+  }
+  ASSERT_GE(k, 0) << "the tiny scene has no correct tube";
+  const int j = before["tubes"][k]["correct_tube"];
+  constexpr double kFat_m = 0.5;  // kMaxTubeRadius_m, the largest radius accepted
+  for (auto& c : tubes["tubes"][j]["cylinders"]) c["radius_m"] = kFat_m;
+  const std::string fat = Write("fat.json", tubes.dump());
+  const auto r = Run("evaluate " + Quoted(scene) + " --tubes " + fat + " -o " +
+                     Quoted(dir_ / "m.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  const Json after = Json::parse(ReadFile(dir_ / "m.json"));
+  EXPECT_EQ(after["tubes"][k]["status"], "correct");
+  const double true_radius_m = truth["tubes"][k]["geometry"]["radius_m"];
+  EXPECT_NEAR(after["tubes"][k]["radius_error_m"].get<double>(), kFat_m - true_radius_m, 1e-9);
+  char mm[32];  // the printed table shows it in millimetres
+  std::snprintf(mm, sizeof mm, "%+.2f", 1000 * (kFat_m - true_radius_m));
+  EXPECT_THAT(r.out, HasSubstr(mm));
+}
+
 TEST_F(Harden, RenderOfARunsTruthGivesItsFrameAgain) {
   // The same truth, sensor and noise seed as `run` used give the same cloud bytes.
   ExpectBadInput("render " + Quoted(Scene() / "truth.json") + " --sensor kinect2 -o " +
@@ -440,6 +477,26 @@ TEST_F(Harden, RenderOfARunsTruthGivesItsFrameAgain) {
     EXPECT_TRUE(a.tubes[k].T_world_tube.matrix() == b.tubes[k].T_world_tube.matrix());
     EXPECT_EQ(a.tubes[k].visible_pixels, b.tubes[k].visible_pixels);
   }
+}
+
+// A render whose writing fails (a full disk: a 1 MB tmpfs, the tiny scene's files are ~6 MB)
+// exits 1 with one line and leaves neither the folder nor its hidden temporary.
+TEST_F(Harden, RenderThatCannotWriteLeavesNothingAndExits1) {
+  if (::geteuid() != 0) GTEST_SKIP() << "mounting a tmpfs needs root";
+  const fs::path mnt = dir_ / "tmpfs";
+  fs::create_directories(mnt);
+  if (::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=1m") != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here";
+  }
+  const auto r = Run("render " + Quoted(Scene() / "truth.json") + " -o " + Quoted(mnt / "r"));
+  const bool written = fs::exists(mnt / "r");
+  const std::vector<std::string> hidden = Hidden(mnt);
+  ::umount(mnt.c_str());
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(test::LineCount(r.err), 1) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("No space left"));
+  EXPECT_FALSE(written);
+  EXPECT_THAT(hidden, ::testing::IsEmpty());
 }
 
 TEST_F(Harden, BenchWritesItsTables) {
