@@ -3,9 +3,7 @@
 file(GLOB TANGLE_PERCEPTION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(tangle_perception ${TANGLE_PERCEPTION_SOURCES})
 add_library(tangle::perception ALIAS tangle_perception)
-target_include_directories(tangle_perception PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(tangle_perception PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(tangle_perception PUBLIC tangle::scenes
                       PRIVATE tangle::pcl TBB::tbb nlohmann_json::nlohmann_json)
-target_compile_definitions(tangle_perception PRIVATE
-                           TANGLE_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/params")
 tangle_target_warnings(tangle_perception)

@@ -25,8 +25,7 @@ set_target_properties(tangle_sim tangle_perception PROPERTIES POSITION_INDEPENDE
 set(TANGLE_PY_DIR ${CMAKE_BINARY_DIR}/python/tangle)
 pybind11_add_module(tangle_python MODULE NO_EXTRAS src/module.cpp ${PROJECT_SOURCE_DIR}/tools/tangle/cli_util.cpp)
 target_link_libraries(tangle_python PRIVATE tangle::scenes tangle::sim tangle::perception TBB::tbb)
-target_compile_definitions(tangle_python PRIVATE TANGLE_VERSION="${PROJECT_VERSION}"
-                           TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}")
+target_compile_definitions(tangle_python PRIVATE TANGLE_VERSION="${PROJECT_VERSION}")
 set_target_properties(tangle_python PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY ${TANGLE_PY_DIR})
 tangle_target_warnings(tangle_python)
 

@@ -4,8 +4,7 @@ file(GLOB TANGLE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tangl
 add_executable(tangle ${TANGLE_CLI_SOURCES})
 target_link_libraries(tangle PRIVATE tangle::scenes tangle::sim tangle::perception
                       CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
-target_compile_definitions(tangle PRIVATE TANGLE_VERSION="${PROJECT_VERSION}"
-                           TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}")
+target_compile_definitions(tangle PRIVATE TANGLE_VERSION="${PROJECT_VERSION}")
 tangle_target_warnings(tangle)
 
 # Regenerates perception/params/paper.json from the defaults; a program, never a test.
@@ -20,7 +19,7 @@ if(TANGLE_BUILD_BENCHMARKS)
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE tangle::scenes tangle::sim tangle::perception
-                          benchmark::benchmark TBB::tbb)
+                          tangle_test_support benchmark::benchmark TBB::tbb)
     tangle_target_warnings(${name})
   endforeach()
 endif()

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/json_reader.h"
 #include "param_checks.h"
@@ -250,7 +251,7 @@ PaperParams LoadPaperParams(const std::filesystem::path& path) {
 }
 
 std::filesystem::path DefaultPaperParamsPath() {
-  return std::filesystem::path(TANGLE_PARAMS_DIR) / "paper.json";
+  return DataDir() / "params" / "paper.json";
 }
 
 }  // namespace tangle

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/json_reader.h"
 #include "tangle/scenes/io.h"
 #include "tangle/scenes/limits.h"
@@ -303,7 +304,7 @@ std::string SensorSpecToJsonText(const SensorSpec& sensor) {
 
 fs::path AssetsDir() {
   if (const char* env = std::getenv("TANGLE_ASSETS_DIR"); env && *env) return fs::path(env);
-  return fs::path(TANGLE_ASSETS_DIR);
+  return DataDir() / "assets";
 }
 
 std::vector<std::string> SensorPresetNames() {

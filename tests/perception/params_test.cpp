@@ -58,7 +58,9 @@ TEST(PaperParams, ParamsFileEqualsDefaults) {
   EXPECT_EQ(ReadText(path), expected)
       << "regenerate with: cmake --build build --target tangle_update_params && "
          "build/tools/tangle_update_params";
-  EXPECT_EQ(DefaultPaperParamsPath(), path);
+  // The program reads the same file through the build tree's data folder (data_dir.h).
+  EXPECT_TRUE(std::filesystem::equivalent(DefaultPaperParamsPath(), path))
+      << DefaultPaperParamsPath() << " is not " << path;
 }
 
 TEST(PaperParams, JsonRoundTrip) {

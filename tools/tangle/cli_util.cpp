@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 
+#include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/scenes/limits.h"
@@ -11,7 +12,7 @@ namespace tangle::cli {
 
 std::filesystem::path SpecsDir() {
   if (const char* env = std::getenv("TANGLE_SPECS_DIR"); env && *env) return env;
-  return std::filesystem::path(TANGLE_SOURCE_DIR) / "scenes" / "specs";
+  return DataDir() / "specs";
 }
 
 std::filesystem::path ResolveSpecPath(const std::string& name_or_path) {

@@ -8,7 +8,7 @@
 
 namespace tangle::cli {
 
-/// The folder of the built-in specs (TANGLE_SPECS_DIR env var, else the source tree's).
+/// The folder of the built-in specs (TANGLE_SPECS_DIR env var, else DataDir()/specs).
 std::filesystem::path SpecsDir();
 
 /// A spec by path, or by built-in name ("paper_bin_10" -> scenes/specs/paper_bin_10.json).

@@ -17,6 +17,7 @@
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/params.h"
 #include "tangle/perception/pipeline.h"
+#include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/scenes/leao2022.h"
@@ -428,7 +429,7 @@ void WriteBenchIndex(const BenchOptions& o, const std::vector<std::string>& name
   const std::string caption = std::string(scenes_text) + "; " + MachineAndDate();
   WriteFileAtomic(fs::path(o.out) / "paper_reference.csv", AggregateToCsv(PaperTableRows()));
   const char* env = std::getenv("TANGLE_PLOT_BENCH_SCRIPT");
-  const fs::path script = env && *env ? fs::path(env) : fs::path(TANGLE_SOURCE_DIR) / "tools" / "plot_bench.sh";
+  const fs::path script = env && *env ? fs::path(env) : DataDir() / "scripts" / "plot_bench.sh";
   std::string csvs;
   for (const auto& n : names) csvs += " '" + (fs::path(o.out) / ("bench_" + n + ".csv")).string() + "'";
   std::string quoted_caption = caption;

@@ -19,6 +19,7 @@
 #include "report.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/pipeline.h"
+#include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/sim/scene_generator.h"
@@ -93,7 +94,7 @@ Stat Stats(const std::vector<double>& xs) {
 
 fs::path PlotScript() {
   if (const char* env = std::getenv("TANGLE_PLOT_SCRIPT")) return env;
-  return fs::path(TANGLE_SOURCE_DIR) / "tools" / "plot_sweep.sh";
+  return DataDir() / "scripts" / "plot_sweep.sh";
 }
 
 // Reports of the scenes with the lowest micro-recall, regenerated from their point's spec and

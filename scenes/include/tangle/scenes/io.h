@@ -36,7 +36,8 @@ std::string GroundTruthToJsonText(const GroundTruth& truth);
 SensorSpec LoadSensorPreset(const std::string& name_or_path);
 SensorSpec SensorSpecFromJsonText(const std::string& text, const std::string& source_name);
 std::string SensorSpecToJsonText(const SensorSpec& sensor);
-/// Folder holding the sensor presets (TANGLE_ASSETS_DIR env var, else the build-time path).
+/// Folder holding the sensor presets and meshes (TANGLE_ASSETS_DIR env var, else
+/// DataDir()/assets).
 fs::path AssetsDir();
 std::vector<std::string> SensorPresetNames();
 
