@@ -3,7 +3,7 @@
 file(GLOB TANGLE_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(tangle_sim ${TANGLE_SIM_SOURCES})
 add_library(tangle::sim ALIAS tangle_sim)
-target_include_directories(tangle_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(tangle_sim PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(tangle_sim PUBLIC tangle::scenes
                       PRIVATE tangle::bullet embree TBB::tbb TinyGLTF::TinyGLTF
                               nlohmann_json::nlohmann_json)

@@ -1,18 +1,16 @@
 # One test executable per library; every tests/<lib>/*_test.cpp goes into it.
-set(TANGLE_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 function(tangle_add_test_suite name folder)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(NOT sources)
     return()
   endif()
   add_executable(${name} ${sources})
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main GTest::gmock
-                        nlohmann_json::nlohmann_json)
+  target_link_libraries(${name} PRIVATE ${ARGN} tangle_test_support GTest::gtest_main
+                        GTest::gmock nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE
-      TANGLE_TEST_DATA_DIR="${TANGLE_TEST_DATA_DIR}"
       TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}"
       TANGLE_ASSETS_DIR="${TANGLE_ASSETS_DIR}"
-      TANGLE_SHARED_DIR="${TANGLE_SOURCE_DIR}/../shared"
+      TANGLE_LEAO_DIR="${TANGLE_LEAO_DIR}"
       TANGLE_CLI="$<TARGET_FILE:tangle>")
   tangle_target_warnings(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder})
@@ -43,3 +41,9 @@ set_tests_properties(cluster.slurm_recipe cluster.k8s_recipe PROPERTIES
                      LABELS cluster SKIP_RETURN_CODE 77)
 # Alone: its shards are sized from a timed run, which other tests running beside it would skew.
 set_tests_properties(cluster.slurm_recipe PROPERTIES TIMEOUT 1200 RUN_SERIAL TRUE)
+
+# The install as a consumer project sees it (examples/cpp against `cmake --install` output).
+add_test(NAME package.consumer
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.sh ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_BINARY_DIR})
+set_tests_properties(package.consumer PROPERTIES LABELS package PROCESSORS 2 TIMEOUT 900)
