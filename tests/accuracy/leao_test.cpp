@@ -19,11 +19,12 @@
 #include "tangle/scenes/leao2022.h"
 #include "tangle/scenes/random.h"
 #include "tangle/sim/scene_generator.h"
+#include "support/leao_data.h"
 
 namespace tangle {
 namespace {
 
-const fs::path kDataset = fs::path(TANGLE_SHARED_DIR) / "datasets" / "leao2022";
+const fs::path kDataset = test::LeaoDir();
 constexpr std::uint64_t kNoiseSeed = 1;  // as `tangle import-leao` without --seed
 
 // The scene as `tangle import-leao FILE --sensor PRESET` builds it.
@@ -43,6 +44,7 @@ GeneratedScene Import(const std::string& name, const std::string& preset) {
 constexpr double kLabelMargin_m = 0.001;
 
 TEST(LeaoRender, GazeboLabelsAgreeWithTheGeometry) {
+  TANGLE_REQUIRE_LEAO();
   for (const std::string name : {"A3/1", "A10/1", "B5/2", "C5/3"}) {
     SCOPED_TRACE(name);
     const GeneratedScene scene = Import(name, "leao2022-gazebo");
@@ -207,9 +209,11 @@ TEST(LeaoLoop, A3ZividPassesTheFloors) { CheckA3("zivid-one-plus-l", {0.52, 2});
 // Zivid 0.995, 9 of 9 correct with both; the floors are far above the paper pipeline's
 // measured values, so they also hold the bar "not worse than paper".
 TEST(LeaoLoop, A3GazeboOrganizedPassesTheFloors) {
+  TANGLE_REQUIRE_LEAO();
   CheckA3("leao2022-gazebo", {0.96, 8}, "organized");
 }
 TEST(LeaoLoop, A3ZividOrganizedPassesTheFloors) {
+  TANGLE_REQUIRE_LEAO();
   CheckA3("zivid-one-plus-l", {0.97, 8}, "organized");
 }
 

@@ -16,6 +16,7 @@
 #include "../scenes/test_util.h"
 #include "cli_util.h"
 #include "tangle/scenes/io.h"
+#include "support/leao_data.h"
 
 namespace tangle {
 namespace {
@@ -23,7 +24,7 @@ namespace {
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
-const fs::path kLeao = fs::path(TANGLE_SHARED_DIR) / "datasets" / "leao2022";
+const fs::path kLeao = test::LeaoDir();
 
 // A quarter-resolution Zivid One Plus L (same field of view, f / 4) without noise: a frame
 // costs ~1/16 of the real one, and the geometry of every check stays the paper's.
@@ -192,6 +193,7 @@ TEST_F(Harden, JsonNumberBeyondDouble) {
 }
 
 TEST_F(Harden, UnknownSensorPresetNamesTheFileOrTheFlag) {
+  TANGLE_REQUIRE_LEAO();
   ExpectBadSpec(R"({"sensor": {"preset": "kinect"}})", {"/sensor/preset", "\"kinect\""});
   for (const std::string& cmd :
        std::vector<std::string>{"generate paper_bin_1", "run paper_bin_1",
@@ -328,6 +330,7 @@ TEST_F(Harden, EvaluateRejectsATruthWithAnExtraTube) {
 // ---- Leão files ----
 
 TEST_F(Harden, AKilledWritersPartialFolderIsRemovedByTheNextWrite) {
+  TANGLE_REQUIRE_LEAO();
   // What a killed import left (issue 18: 41 MB beside the target); pid 2^22 + 1 is above
   // Linux's largest pid, so it names no live process. A live writer's stays.
   fs::create_directories(dir_ / ".scene.partial.4194305.0" / "sub");
@@ -343,6 +346,7 @@ TEST_F(Harden, AKilledWritersPartialFolderIsRemovedByTheNextWrite) {
 }
 
 TEST_F(Harden, LeaoHugeRadiusIsRejectedAtItsLine) {
+  TANGLE_REQUIRE_LEAO();
   // Was: a hang before scene.glb that left a 41 MB hidden partial folder when killed.
   std::string text = ReadFile(kLeao / "A3" / "1.txt");
   const std::string node = "2 0.223058 0.215586 0.016397 0.0125";
@@ -453,6 +457,7 @@ TEST_F(Harden, BenchWritesItsTables) {
 }
 
 TEST_F(Harden, BenchLeaoOnOneScene) {
+  TANGLE_REQUIRE_LEAO();
   fs::create_directories(dir_ / "leao" / "A3");
   fs::copy_file(kLeao / "A3" / "1.txt", dir_ / "leao" / "A3" / "1.txt");
   const auto r = Run("bench --leao " + Quoted(dir_ / "leao") +
@@ -465,6 +470,7 @@ TEST_F(Harden, BenchLeaoOnOneScene) {
 }
 
 TEST_F(Harden, ImportLeaoResettledWithAnotherSensor) {
+  TANGLE_REQUIRE_LEAO();
   const auto r = Run("import-leao " + Quoted(kLeao / "A3" / "1.txt") + " --resettle --sensor " +
                      Quoted(*root_ / "small.json") + " -o " + out_.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;

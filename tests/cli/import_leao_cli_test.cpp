@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "../scenes/test_util.h"
+#include "support/leao_data.h"
 
 namespace tangle {
 namespace {
@@ -20,7 +21,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-const fs::path kDataset = fs::path(TANGLE_SHARED_DIR) / "datasets" / "leao2022";
+const fs::path kDataset = test::LeaoDir();
 
 std::string ReadText(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
@@ -68,6 +69,7 @@ std::vector<std::string> Entries(const fs::path& dir) {
 class ImportLeaoCli : public ::testing::Test {
  protected:
   void SetUp() override {
+    TANGLE_REQUIRE_LEAO();
     lines_ = Lines(ReadText(kDataset / "A3" / "1.txt"));
     ASSERT_EQ(lines_.size(), 67u);
     fs::create_directories(dir_.path() / "in" / "A3");

@@ -10,7 +10,7 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/filtering.h"
 #include "tangle/perception/paper_pipeline.h"
 #include "tangle/scenes/error.h"

@@ -8,8 +8,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "half_zivid.h"
-#include "tangle/perception/analytic_cloud.h"
+#include "support/half_zivid.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/bin_model.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/filtering.h"

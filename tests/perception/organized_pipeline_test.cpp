@@ -9,8 +9,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "half_zivid.h"
-#include "tangle/perception/analytic_cloud.h"
+#include "support/half_zivid.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/organized_pipeline.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/scenes/error.h"

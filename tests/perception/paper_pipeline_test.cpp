@@ -6,7 +6,7 @@
 #include <limits>
 #include <sstream>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/paper_pipeline.h"
 #include "tangle/scenes/error.h"
 

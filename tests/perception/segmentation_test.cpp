@@ -4,7 +4,7 @@
 
 #include <map>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/filtering.h"
 #include "tangle/perception/segmentation.h"
 

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/tube_joining.h"
 
 namespace tangle {

@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/params.h"
 #include "tangle/perception/tubes_io.h"
 #include "tangle/scenes/error.h"

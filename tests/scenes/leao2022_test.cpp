@@ -15,13 +15,14 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
+#include "support/leao_data.h"
 
 namespace tangle {
 namespace {
 
 using ::testing::HasSubstr;
 
-const fs::path kDataset = fs::path(TANGLE_SHARED_DIR) / "datasets" / "leao2022";
+const fs::path kDataset = test::LeaoDir();
 const std::vector<std::string> kScenes = {"A3/1",  "A3/2",  "A3/3",  "A10/1", "A10/2", "A10/3",
                                           "B5/1",  "B5/2",  "B5/3",  "C5/1",  "C5/2",  "C5/3"};
 // The issue asks nodes to survive the import to 1e-9 m; both readers parse the same decimal
@@ -75,6 +76,7 @@ std::vector<MiniTube> MiniRead(const std::string& text) {
 }
 
 TEST(LeaoImport, EveryShippedSceneKeepsEveryNodeAndSegment) {
+  TANGLE_REQUIRE_LEAO();
   for (const std::string& name : kScenes) {
     SCOPED_TRACE(name);
     const fs::path file = kDataset / (name + ".txt");
@@ -115,6 +117,7 @@ TEST(LeaoImport, EveryShippedSceneKeepsEveryNodeAndSegment) {
 }
 
 TEST(LeaoImport, TubeLengthsMatchTheFamilies) {
+  TANGLE_REQUIRE_LEAO();
   // README: "sets A and B are 50 cm, set C totals 75 cm"; the settled upstream bodies keep
   // them to the printed precision. 5 mm covers rounding of the 6-digit coordinates.
   constexpr double kLengthTolerance_m = 0.005;
@@ -129,6 +132,7 @@ TEST(LeaoImport, TubeLengthsMatchTheFamilies) {
 }
 
 TEST(LeaoImport, SpecSaysChainOrTree) {
+  TANGLE_REQUIRE_LEAO();
   const GroundTruth a = ReadLeaoScene(kDataset / "A10/1.txt");
   const GroundTruth c = ReadLeaoScene(kDataset / "C5/1.txt");
   const SensorPlacement p = LeaoSensorPlacement("leao2022-gazebo", CameraIntrinsics{});
@@ -144,6 +148,7 @@ TEST(LeaoImport, SpecSaysChainOrTree) {
 }
 
 TEST(LeaoImport, OverRimFlagsOnlyTubesPastAWall) {
+  TANGLE_REQUIRE_LEAO();
   // A straight tube resting against the +x wall as upstream end nodes do (|x| = 0.3885).
   const std::string against =
       "1\n1 2 1\n1 0.1885 0 0.0115 0.0125\n2 0.3885 0 0.0115 0.0125\n"
@@ -157,6 +162,7 @@ TEST(LeaoImport, OverRimFlagsOnlyTubesPastAWall) {
 }
 
 TEST(LeaoSensor, GazeboAsUpstreamAndZividSeesTheWholeFloor) {
+  TANGLE_REQUIRE_LEAO();
   const SensorPlacement g = LeaoSensorPlacement("leao2022-gazebo", CameraIntrinsics{});
   EXPECT_EQ(g.position_m, Vec3(0, 0, 2.0));
   EXPECT_EQ(g.look_at_m, Vec3::Zero());
@@ -213,6 +219,7 @@ std::string Unfields(const std::vector<std::string>& f) {
 class LeaoBadInput : public ::testing::Test {
  protected:
   void SetUp() override {
+    TANGLE_REQUIRE_LEAO();
     lines_ = Lines(ReadFile(kDataset / "A3" / "1.txt"));
     ASSERT_EQ(lines_.size(), 67u);
     ASSERT_EQ(lines_[1], "1 11 10");

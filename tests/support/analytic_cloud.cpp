@@ -1,4 +1,4 @@
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 
 #include <algorithm>
 #include <cmath>

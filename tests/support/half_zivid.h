@@ -4,7 +4,7 @@
 // spacing is the full-size one.
 #include <cstdint>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/organized_params.h"
 
 namespace tangle::test {

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <ctime>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/paper_pipeline.h"
 #include "tangle/scenes/random.h"
 
