@@ -113,8 +113,8 @@ void AddPerceiveCommand(CLI::App& app) {
   cmd->add_option("cloud", opt->cloud, "PLY or PCD cloud in the camera frame, or a scene folder")
       ->required();
   cmd->add_option("-o,--out", opt->out, "tubes.json to write")->required();
-  cmd->add_option("--params", opt->params, "parameter file (JSON; default: the paper's values)");
-  cmd->add_option("--pipeline", opt->pipeline, "pipeline name (paper)");
+  cmd->add_option("--params", opt->params, "parameter file (JSON; default: the pipeline's own)");
+  cmd->add_option("--pipeline", opt->pipeline, "pipeline name: paper (default) or organized");
   cmd->add_option("--units", opt->units, "units of the cloud: m, mm or auto (default auto)");
   cmd->add_option("--segments", opt->segments, "also write the segments as a coloured PLY");
   cmd->add_option("--cylinders", opt->cylinders, "also write the cylinders as a PLY mesh");

@@ -12,7 +12,8 @@
 
 namespace tangle {
 
-/// Stage 1: the sub-sampled pixel grid, its normals and the outlier test (organized_grid.h).
+/// Stages 1 and 3 of organized_stages.h: the sub-sampled pixel grid, its normals and the
+/// outlier test (organized_grid.cpp).
 struct OrganizedGridParams {
   /// Every stride-th pixel in both directions becomes a grid cell; 0 = chosen per cloud so
   /// that the cells are target_spacing_m apart at the median depth (stride 4 for the Zivid
@@ -40,7 +41,7 @@ struct OrganizedGridParams {
   void Validate() const;
 };
 
-/// Stage 2: the bin floor, found once by RANSAC on a sample of cells (organized_floor.h).
+/// Stage 2: the bin floor, found once by RANSAC on a sample of cells (organized_grid.cpp).
 struct OrganizedFloorParams {
   bool remove_floor = true;  ///< false for clouds without the bin
   int sample_count = 4000;   ///< cells the RANSAC scores on
@@ -72,7 +73,7 @@ struct OrganizedFloorParams {
   void Validate() const;
 };
 
-/// Stage 3: region growing on the grid (organized_growing.h).
+/// Stage 4: region growing on the grid (organized_growing.cpp).
 struct OrganizedGrowingParams {
   /// Two 4-neighbour cells are connected when their normals differ by less than this.
   /// Neighbours 1.24 mm apart on a 12.5 mm tube differ by 5.7°; two tubes that touch meet
@@ -89,7 +90,7 @@ struct OrganizedGrowingParams {
   void Validate() const;
 };
 
-/// Stage 4: cylinders of known radius from two points with normals (organized_cylinders.h).
+/// Stage 5: cylinders of known radius from two points with normals (organized_cylinders.cpp).
 struct OrganizedFitParams {
   /// Known tube radius (the paper's tubes: 12.5 mm). With it a hypothesis has 4 unknowns
   /// (the axis line), fixed by two points with normals.
@@ -130,7 +131,7 @@ struct OrganizedFitParams {
   void Validate() const;
 };
 
-/// Stage 5: the paper's greedy joining (distance, angle, length and visibility constraints;
+/// Stage 6: the paper's greedy joining (distance, angle, length and visibility constraints;
 /// tube_joining.h) with the organized cloud's extra knowledge.
 struct OrganizedJoiningParams {
   /// The paper's values except max_distance_m = 0.20: bends of up to 100° (6 cm bend
@@ -169,7 +170,7 @@ struct OrganizedJoiningParams {
   void Validate() const;
 };
 
-/// Stage 6: every input point explained by a cylinder joins its tube (organized_points.h).
+/// Stage 7: every input point explained by a cylinder joins its tube (organized_points.cpp).
 struct OrganizedPointParams {
   /// A pixel belongs to a cylinder when |distance to axis - radius| is below this and it lies
   /// within the cylinder's extent (plus extension_m). 3 mm = the fitting tolerance + noise.

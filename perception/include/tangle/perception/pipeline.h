@@ -32,7 +32,9 @@ class Pipeline {
   virtual std::string ParamsJson() const = 0;
 };
 
-/// Pipelines by name: "paper" (the faithful baseline). `params_json` empty = the defaults.
+/// Pipelines by name: "paper" (the paper's algorithm on PCL, the faithful baseline) and
+/// "organized" (the same stages on the sensor's pixel grid; organized_pipeline.h).
+/// `params_json` empty = that pipeline's defaults.
 /// Throws InputError for an unknown name or a bad parameter file.
 std::unique_ptr<Pipeline> MakePipeline(const std::string& name,
                                        const std::filesystem::path& params_json = {});
