@@ -11,7 +11,7 @@
 #include <pcl/point_types.h>
 
 #include "../scenes/test_util.h"
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/filtering.h"
 #include "tangle/perception/paper_pipeline.h"
 #include "tangle/scenes/error.h"
