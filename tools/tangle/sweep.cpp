@@ -1,9 +1,6 @@
 #include "sweep.h"
 
-#include <tbb/global_control.h>
-
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -12,11 +9,11 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "cli_util.h"
 #include "dataset.h"
 #include "report.h"
+#include "worker_pool.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/scenes/data_dir.h"
@@ -336,6 +333,228 @@ SweepSpec ReadSweepSpec(const fs::path& path) {
   return s;
 }
 
+namespace {
+
+// Grid points of the sweep; the second parameter varies fastest.
+std::vector<std::vector<double>> GridPoints(const SweepSpec& sweep) {
+  std::vector<std::vector<double>> points;
+  for (double a : sweep.parameters[0].values) {
+    if (sweep.parameters.size() == 1) {
+      points.push_back({a});
+    } else {
+      for (double b : sweep.parameters[1].values) points.push_back({a, b});
+    }
+  }
+  return points;
+}
+
+// The spec of every grid point, each with its own sensor preset file in OUT/sensors/.
+std::vector<SceneSpec> PointSpecs(const SweepSpec& sweep, const SceneSpec& base,
+                                  const SensorSpec& base_sensor,
+                                  const std::vector<std::vector<double>>& points,
+                                  const fs::path& out) {
+  std::vector<SceneSpec> point_specs;
+  for (std::size_t p = 0; p < points.size(); ++p) {
+    SceneSpec spec = base;
+    SensorSpec sensor = base_sensor;
+    for (std::size_t k = 0; k < points[p].size(); ++k) {
+      ApplySweepParameter(sweep.parameters[k].name, points[p][k], &spec, &sensor);
+    }
+    char name[32];
+    std::snprintf(name, sizeof name, "point_%03zu.json", p);
+    const fs::path preset = fs::absolute(out / "sensors" / name);
+    WriteFileAtomic(preset, SensorSpecToJsonText(sensor));
+    spec.sensor.preset = preset.string();
+    ValidateSceneSpec(spec, "sweep point " + std::to_string(p));
+    point_specs.push_back(spec);
+  }
+  return point_specs;
+}
+
+// One scene of a point: generate, perceive, evaluate; an exception becomes an error row.
+Row RunScene(SceneSpec spec, std::uint64_t seed, const fs::path& spec_dir, const Pipeline& pipeline) {
+  Row row;
+  spec.seed = seed;
+  row.seed = seed;
+  try {
+    GeneratedScene scene = GenerateScene(spec, spec_dir);
+    const Cloud cloud = CloudFromCapture(scene.capture);
+    int measured = 0;
+    for (std::size_t i = 0; i < scene.capture.size(); ++i) measured += scene.capture.Measured(i);
+    const auto tp = std::chrono::steady_clock::now();
+    const PerceptionResult result = pipeline.Run(cloud);
+    const double perceive_s = SecondsSince(tp);
+    const auto te = std::chrono::steady_clock::now();
+    const SceneMetrics m = Evaluate(scene.truth, cloud, result);
+    const double evaluate_s = SecondsSince(te);
+    const double correct_fraction =
+        m.visible_tube_count > 0 ? static_cast<double>(m.correct_count) / m.visible_tube_count
+                                 : NAN;
+    row.micro_recall = m.micro_recall;
+    row.correct_fraction = correct_fraction;
+    row.axis_error_mm = m.axis_error_mean_m * 1000.0;
+    row.fields = {
+        {"measured_points", measured},
+        {"true_tube_count", m.true_tube_count},
+        {"visible_tube_count", m.visible_tube_count},
+        {"visible_section_count", m.visible_section_count},
+        {"segment_count", m.segment_count},
+        {"segmentation_error", m.segmentation_error},
+        {"correct_count", m.correct_count},
+        {"partial_count", m.partial_count},
+        {"incorrect_count", m.incorrect_count},
+        {"missed_count", m.missed_count},
+        {"merged_count", m.merged_count},
+        {"insufficient_count", m.insufficient_count},
+        {"not_visible_count", m.not_visible_count},
+        {"correct_fraction", correct_fraction},
+        {"perceived_tube_count", m.perceived_tube_count},
+        {"pure_tube_count", m.pure_tube_count},
+        {"tube_points", static_cast<double>(m.tube_points)},
+        {"perceived_points", static_cast<double>(m.perceived_points)},
+        {"matched_points", static_cast<double>(m.matched_points)},
+        {"micro_recall", m.micro_recall},
+        {"micro_precision", m.micro_precision},
+        {"segmented_micro_recall", m.segmented_micro_recall},
+        {"true_positives", m.true_positives},
+        {"precision", m.precision},
+        {"recall", m.recall},
+        {"f1", m.f1},
+        {"length_mean_m", m.length_mean_m},
+        {"length_std_m", m.length_std_m},
+        {"axis_error_mean_m", m.axis_error_mean_m},
+        {"axis_error_max_m", m.axis_error_max_m},
+        {"settled", scene.truth.settle.settled ? 1.0 : 0.0},
+        {"generate_s", scene.times.generate_s},
+        {"settle_s", scene.times.settle_s},
+        {"render_s", scene.times.render_s},
+        {"filtering_s", result.summary.filtering_s},
+        {"segmentation_s", result.summary.segmentation_s},
+        {"fitting_s", result.summary.fitting_s},
+        {"joining_s", result.summary.joining_s},
+        {"perception_total_s", result.summary.total_s},
+        {"perceive_wall_s", perceive_s},
+        {"evaluate_s", evaluate_s},
+    };
+  } catch (const std::exception& e) {
+    row.status = "error";
+    row.error = e.what();
+  }
+  return row;
+}
+
+std::string PointLabel(const SweepSpec& sweep, const std::vector<double>& values,
+                       const char* separator, const char* equals) {
+  std::string where;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    where += (i ? separator : "") + sweep.parameters[i].name + equals + Num(values[i]);
+  }
+  return where;
+}
+
+// sweep.csv: one row per scene; the metric columns come from the first successful row (all
+// rows share them). Returns the number of failed scenes.
+int WriteSweepCsv(const SweepSpec& sweep, const std::vector<Job>& jobs,
+                  const std::vector<Row>& rows, const fs::path& path) {
+  std::vector<std::string> metric_names;
+  for (const Row& r : rows) {
+    if (r.status != "ok") continue;
+    for (const auto& f : r.fields) metric_names.push_back(f.first);
+    break;
+  }
+  std::ostringstream csv;
+  csv << "point";
+  for (const auto& p : sweep.parameters) csv << "," << p.name;
+  csv << ",scene,seed,status";
+  for (const auto& n : metric_names) csv << "," << n;
+  csv << ",error\n";
+  int failed = 0;
+  for (std::size_t k = 0; k < jobs.size(); ++k) {
+    const Row& r = rows[k];
+    csv << jobs[k].point;
+    for (double v : jobs[k].values) csv << "," << Num(v);
+    csv << "," << jobs[k].scene << "," << r.seed << "," << r.status;
+    for (std::size_t i = 0; i < metric_names.size(); ++i) {
+      csv << "," << (i < r.fields.size() ? Num(r.fields[i].second) : "");
+    }
+    csv << "," << CsvField(r.error) << "\n";
+    failed += r.status != "ok";
+  }
+  WriteFileAtomic(path, csv.str());
+  return failed;
+}
+
+// sweep_summary.csv: one row per grid point (the axis error in mm for the plots). Returns the
+// same as a table for the terminal.
+std::string WriteSweepSummaryCsv(const SweepSpec& sweep,
+                                 const std::vector<std::vector<double>>& points,
+                                 const std::vector<Job>& jobs, const std::vector<Row>& rows,
+                                 const fs::path& path) {
+  std::ostringstream sum;
+  std::ostringstream table;
+  sum << "point";
+  for (const auto& p : sweep.parameters) sum << "," << p.name;
+  sum << ",scenes,ok";
+  for (const char* m : {"micro_recall", "correct_fraction", "axis_error_mm"}) {
+    for (const char* s : {"mean", "std", "min", "max"}) sum << "," << m << "_" << s;
+  }
+  sum << "\n";
+  char line[256];
+  std::snprintf(line, sizeof line, "%-28s %6s %18s %18s %18s\n", "point", "ok",
+                "micro-recall", "correct fraction", "axis error [mm]");
+  table << line;
+  auto pm = [](const Stat& s, double scale, int digits) {
+    char b[64];
+    if (s.n == 0) return std::string("-");
+    std::snprintf(b, sizeof b, "%.*f ± %.*f", digits, s.mean * scale, digits, s.std * scale);
+    return std::string(b);
+  };
+  for (std::size_t p = 0; p < points.size(); ++p) {
+    std::vector<double> mr, cf, ae;
+    int ok = 0;
+    for (std::size_t k = 0; k < jobs.size(); ++k) {
+      if (jobs[k].point != static_cast<int>(p) || rows[k].status != "ok") continue;
+      ++ok;
+      mr.push_back(rows[k].micro_recall);
+      cf.push_back(rows[k].correct_fraction);
+      ae.push_back(rows[k].axis_error_mm);
+    }
+    sum << p;
+    for (double v : points[p]) sum << "," << Num(v);
+    const std::string where = PointLabel(sweep, points[p], " ", "=");
+    sum << "," << sweep.scenes_per_point << "," << ok;
+    const Stat s_mr = Stats(mr), s_cf = Stats(cf), s_ae = Stats(ae);
+    for (const Stat& s : {s_mr, s_cf, s_ae}) {
+      sum << "," << Num(s.mean) << "," << Num(s.std) << "," << Num(s.min) << "," << Num(s.max);
+    }
+    sum << "\n";
+    std::snprintf(line, sizeof line, "%-28s %3d/%-2d %18s %18s %18s\n", where.c_str(), ok,
+                  sweep.scenes_per_point, pm(s_mr, 1, 3).c_str(), pm(s_cf, 1, 3).c_str(),
+                  pm(s_ae, 1, 2).c_str());
+    table << line;
+  }
+  WriteFileAtomic(path, sum.str());
+  return table.str();
+}
+
+// gnuplot through tools/plot_sweep.sh; a missing script or gnuplot is a message, not a failure.
+void PlotSweep(const fs::path& out, SweepSummary* summary) {
+  const fs::path script = PlotScript();
+  if (!fs::exists(script)) {
+    summary->plot_message = "no plot: " + script.string() + " not found (set TANGLE_PLOT_SCRIPT)";
+    return;
+  }
+  const std::string cmd = "sh '" + script.string() + "' '" + out.string() + "'";
+  const int status = std::system(cmd.c_str());
+  summary->plotted = status == 0;
+  summary->plot_message = summary->plotted
+                              ? "plots: " + (out / "sweep.png").string() + ", " +
+                                    (out / "sweep.svg").string()
+                              : "no plot: " + script.string() + " failed (is gnuplot installed?)";
+}
+
+}  // namespace
+
 SweepSummary RunSweep(const SweepSpec& sweep, const SweepOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   fs::path spec_dir;
@@ -350,240 +569,45 @@ SweepSummary RunSweep(const SweepSpec& sweep, const SweepOptions& opt) {
     throw InputError(opt.out.string() + ": cannot create the output folder" +
                      (ec ? ": " + ec.message() : std::string()));
   }
-
-  // Grid points (the second parameter varies fastest) and their specs.
-  std::vector<std::vector<double>> points;
-  for (double a : sweep.parameters[0].values) {
-    if (sweep.parameters.size() == 1) {
-      points.push_back({a});
-    } else {
-      for (double b : sweep.parameters[1].values) points.push_back({a, b});
-    }
-  }
-  std::vector<SceneSpec> point_specs;
-  for (std::size_t p = 0; p < points.size(); ++p) {
-    SceneSpec spec = base;
-    SensorSpec sensor = base_sensor;
-    for (std::size_t k = 0; k < points[p].size(); ++k) {
-      ApplySweepParameter(sweep.parameters[k].name, points[p][k], &spec, &sensor);
-    }
-    char name[32];
-    std::snprintf(name, sizeof name, "point_%03zu.json", p);
-    const fs::path preset = fs::absolute(opt.out / "sensors" / name);
-    WriteFileAtomic(preset, SensorSpecToJsonText(sensor));
-    spec.sensor.preset = preset.string();
-    ValidateSceneSpec(spec, "sweep point " + std::to_string(p));
-    point_specs.push_back(spec);
-  }
+  const std::vector<std::vector<double>> points = GridPoints(sweep);
+  const std::vector<SceneSpec> point_specs = PointSpecs(sweep, base, base_sensor, points, opt.out);
 
   std::vector<Job> jobs;
   for (std::size_t p = 0; p < points.size(); ++p) {
     for (int m = 0; m < sweep.scenes_per_point; ++m) jobs.push_back({static_cast<int>(p), m, points[p]});
   }
   std::vector<Row> rows(jobs.size());
-
-  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int threads = std::max(1, std::min<int>(opt.threads > 0 ? opt.threads : hw,
-                                                static_cast<int>(jobs.size())));
-  tbb::global_control tbb_threads(tbb::global_control::max_allowed_parallelism,
-                                  static_cast<std::size_t>(opt.threads > 0 ? opt.threads : hw));
-  std::atomic<std::size_t> next{0};
+  WorkerPool pool(opt.threads, jobs.size());
   std::mutex mutex;
   int done = 0;
-  auto worker = [&] {
-    for (std::size_t k = next++; k < jobs.size(); k = next++) {
-      const Job& job = jobs[k];
-      Row& row = rows[k];
-      SceneSpec spec = point_specs[job.point];
-      spec.seed = SceneSeed(master, job.scene);
-      row.seed = spec.seed;
-      try {
-        GeneratedScene scene = GenerateScene(spec, spec_dir);
-        const Cloud cloud = CloudFromCapture(scene.capture);
-        int measured = 0;
-        for (std::size_t i = 0; i < scene.capture.size(); ++i) measured += scene.capture.Measured(i);
-        const auto tp = std::chrono::steady_clock::now();
-        const PerceptionResult result = pipeline->Run(cloud);
-        const double perceive_s = SecondsSince(tp);
-        const auto te = std::chrono::steady_clock::now();
-        const SceneMetrics m = Evaluate(scene.truth, cloud, result);
-        const double evaluate_s = SecondsSince(te);
-        const double correct_fraction =
-            m.visible_tube_count > 0 ? static_cast<double>(m.correct_count) / m.visible_tube_count
-                                     : NAN;
-        row.micro_recall = m.micro_recall;
-        row.correct_fraction = correct_fraction;
-        row.axis_error_mm = m.axis_error_mean_m * 1000.0;
-        row.fields = {
-            {"measured_points", measured},
-            {"true_tube_count", m.true_tube_count},
-            {"visible_tube_count", m.visible_tube_count},
-            {"visible_section_count", m.visible_section_count},
-            {"segment_count", m.segment_count},
-            {"segmentation_error", m.segmentation_error},
-            {"correct_count", m.correct_count},
-            {"partial_count", m.partial_count},
-            {"incorrect_count", m.incorrect_count},
-            {"missed_count", m.missed_count},
-            {"merged_count", m.merged_count},
-            {"insufficient_count", m.insufficient_count},
-            {"not_visible_count", m.not_visible_count},
-            {"correct_fraction", correct_fraction},
-            {"perceived_tube_count", m.perceived_tube_count},
-            {"pure_tube_count", m.pure_tube_count},
-            {"tube_points", static_cast<double>(m.tube_points)},
-            {"perceived_points", static_cast<double>(m.perceived_points)},
-            {"matched_points", static_cast<double>(m.matched_points)},
-            {"micro_recall", m.micro_recall},
-            {"micro_precision", m.micro_precision},
-            {"segmented_micro_recall", m.segmented_micro_recall},
-            {"true_positives", m.true_positives},
-            {"precision", m.precision},
-            {"recall", m.recall},
-            {"f1", m.f1},
-            {"length_mean_m", m.length_mean_m},
-            {"length_std_m", m.length_std_m},
-            {"axis_error_mean_m", m.axis_error_mean_m},
-            {"axis_error_max_m", m.axis_error_max_m},
-            {"settled", scene.truth.settle.settled ? 1.0 : 0.0},
-            {"generate_s", scene.times.generate_s},
-            {"settle_s", scene.times.settle_s},
-            {"render_s", scene.times.render_s},
-            {"filtering_s", result.summary.filtering_s},
-            {"segmentation_s", result.summary.segmentation_s},
-            {"fitting_s", result.summary.fitting_s},
-            {"joining_s", result.summary.joining_s},
-            {"perception_total_s", result.summary.total_s},
-            {"perceive_wall_s", perceive_s},
-            {"evaluate_s", evaluate_s},
-        };
-      } catch (const std::exception& e) {
-        row.status = "error";
-        row.error = e.what();
-      }
-      std::lock_guard<std::mutex> lock(mutex);
-      ++done;
-      if (!opt.quiet) {
-        std::string where;
-        for (std::size_t i = 0; i < job.values.size(); ++i) {
-          where += (i ? ", " : "") + sweep.parameters[i].name + " = " + Num(job.values[i]);
-        }
-        std::fprintf(stderr, "sweep: %d/%zu  %s, scene %d: %s\n", done, jobs.size(),
-                     where.c_str(), job.scene,
-                     row.status == "ok" ? ("micro-recall " + Num(row.micro_recall) +
-                                           ", correct " + Num(row.correct_fraction)).c_str()
-                                        : ("error: " + row.error).c_str());
-        std::fflush(stderr);
-      }
-    }
-  };
-  if (threads == 1) {
-    worker();
-  } else {
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-    for (auto& t : pool) t.join();
-  }
+  pool.Run(jobs.size(), [&](std::size_t k) {
+    const Job& job = jobs[k];
+    rows[k] = RunScene(point_specs[job.point], SceneSeed(master, job.scene), spec_dir, *pipeline);
+    const Row& row = rows[k];
+    std::lock_guard<std::mutex> lock(mutex);
+    ++done;
+    if (opt.quiet) return;
+    std::fprintf(stderr, "sweep: %d/%zu  %s, scene %d: %s\n", done, jobs.size(),
+                 PointLabel(sweep, job.values, ", ", " = ").c_str(), job.scene,
+                 row.status == "ok" ? ("micro-recall " + Num(row.micro_recall) + ", correct " +
+                                       Num(row.correct_fraction)).c_str()
+                                    : ("error: " + row.error).c_str());
+    std::fflush(stderr);
+  });
 
-  // sweep.csv: the metric columns come from the first successful row (all rows share them).
-  std::vector<std::string> metric_names;
-  for (const Row& r : rows) {
-    if (r.status != "ok") continue;
-    for (const auto& f : r.fields) metric_names.push_back(f.first);
-    break;
-  }
-  std::ostringstream csv;
-  csv << "point";
-  for (const auto& p : sweep.parameters) csv << "," << p.name;
-  csv << ",scene,seed,status";
-  for (const auto& n : metric_names) csv << "," << n;
-  csv << ",error\n";
   SweepSummary summary;
   summary.points = static_cast<int>(points.size());
   summary.scenes = static_cast<int>(jobs.size());
-  for (std::size_t k = 0; k < jobs.size(); ++k) {
-    const Row& r = rows[k];
-    csv << jobs[k].point;
-    for (double v : jobs[k].values) csv << "," << Num(v);
-    csv << "," << jobs[k].scene << "," << r.seed << "," << r.status;
-    for (std::size_t i = 0; i < metric_names.size(); ++i) {
-      csv << "," << (i < r.fields.size() ? Num(r.fields[i].second) : "");
-    }
-    csv << "," << CsvField(r.error) << "\n";
-    summary.failed += r.status != "ok";
-  }
-  WriteFileAtomic(opt.out / "sweep.csv", csv.str());
-
-  // sweep_summary.csv: one row per grid point; the axis error is in mm for the plots.
-  std::ostringstream sum;
-  std::ostringstream table;
-  sum << "point";
-  for (const auto& p : sweep.parameters) sum << "," << p.name;
-  sum << ",scenes,ok";
-  for (const char* m : {"micro_recall", "correct_fraction", "axis_error_mm"}) {
-    for (const char* s : {"mean", "std", "min", "max"}) sum << "," << m << "_" << s;
-  }
-  sum << "\n";
-  char line[256];
-  std::snprintf(line, sizeof line, "%-28s %6s %18s %18s %18s\n", "point", "ok",
-                "micro-recall", "correct fraction", "axis error [mm]");
-  table << line;
-  for (std::size_t p = 0; p < points.size(); ++p) {
-    std::vector<double> mr, cf, ae;
-    int ok = 0;
-    for (std::size_t k = 0; k < jobs.size(); ++k) {
-      if (jobs[k].point != static_cast<int>(p) || rows[k].status != "ok") continue;
-      ++ok;
-      mr.push_back(rows[k].micro_recall);
-      cf.push_back(rows[k].correct_fraction);
-      ae.push_back(rows[k].axis_error_mm);
-    }
-    sum << p;
-    std::string where;
-    for (std::size_t i = 0; i < points[p].size(); ++i) {
-      sum << "," << Num(points[p][i]);
-      where += (i ? " " : "") + sweep.parameters[i].name + "=" + Num(points[p][i]);
-    }
-    sum << "," << sweep.scenes_per_point << "," << ok;
-    const Stat s_mr = Stats(mr), s_cf = Stats(cf), s_ae = Stats(ae);
-    for (const Stat& s : {s_mr, s_cf, s_ae}) {
-      sum << "," << Num(s.mean) << "," << Num(s.std) << "," << Num(s.min) << "," << Num(s.max);
-    }
-    sum << "\n";
-    auto pm = [](const Stat& s, double scale, int digits) {
-      char b[64];
-      if (s.n == 0) return std::string("-");
-      std::snprintf(b, sizeof b, "%.*f ± %.*f", digits, s.mean * scale, digits, s.std * scale);
-      return std::string(b);
-    };
-    std::snprintf(line, sizeof line, "%-28s %3d/%-2d %18s %18s %18s\n", where.c_str(), ok,
-                  sweep.scenes_per_point, pm(s_mr, 1, 3).c_str(), pm(s_cf, 1, 3).c_str(),
-                  pm(s_ae, 1, 2).c_str());
-    table << line;
-  }
-  WriteFileAtomic(opt.out / "sweep_summary.csv", sum.str());
+  summary.failed = WriteSweepCsv(sweep, jobs, rows, opt.out / "sweep.csv");
+  summary.table = WriteSweepSummaryCsv(sweep, points, jobs, rows, opt.out / "sweep_summary.csv");
   Json meta{{"name", sweep.name},         {"spec", base.name},
             {"master_seed", master},       {"scenes_per_point", sweep.scenes_per_point},
             {"pipeline", pipeline->Name()}, {"tangle_version", TANGLE_VERSION}};
   for (const auto& p : sweep.parameters) meta["parameters"].push_back({{"name", p.name}, {"values", p.values}});
   WriteFileAtomic(opt.out / "sweep.json", meta.dump(2) + "\n");
-  summary.table = table.str();
 
   if (opt.plot) {
-    const fs::path script = PlotScript();
-    if (!fs::exists(script)) {
-      summary.plot_message = "no plot: " + script.string() + " not found (set TANGLE_PLOT_SCRIPT)";
-    } else {
-      const std::string cmd = "sh '" + script.string() + "' '" + opt.out.string() + "'";
-      const int status = std::system(cmd.c_str());
-      summary.plotted = status == 0;
-      summary.plot_message = summary.plotted
-                                 ? "plots: " + (opt.out / "sweep.png").string() + ", " +
-                                       (opt.out / "sweep.svg").string()
-                                 : "no plot: " + script.string() + " failed (is gnuplot installed?)";
-    }
-  }
-  if (opt.plot) {
+    PlotSweep(opt.out, &summary);
     const std::string index =
         WriteSweepIndex(sweep, opt, point_specs, spec_dir, jobs, rows, *pipeline, summary.table);
     summary.plot_message += (summary.plot_message.empty() ? "" : "; ") + index;
