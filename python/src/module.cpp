@@ -225,22 +225,9 @@ Scene LoadScene(const fs::path& dir) {
   return s;
 }
 
-}  // namespace
-}  // namespace tangle::python
 
-PYBIND11_MODULE(_core, m) {
-  using namespace tangle;
-  using namespace tangle::python;
-  m.doc() = "C++ core of the tangle module (use the functions of `tangle`).";
-  m.attr("__version__") = TANGLE_VERSION;
-  py::register_exception_translator([](std::exception_ptr p) {
-    try {
-      if (p) std::rethrow_exception(p);
-    } catch (const InputError& e) {
-      PyErr_SetString(PyExc_ValueError, e.what());
-    }
-  });
-
+// Scene: a generated or loaded scene, its arrays as numpy views on the C++ buffers.
+void BindScene(py::module_& m) {
   py::class_<Scene>(m, "Scene", py::dynamic_attr(),
                     "A generated (or loaded) scene in memory: ground truth and sensor frame.")
       .def_property_readonly("width", [](const Scene& s) { return s.data.capture.width; })
@@ -305,7 +292,10 @@ PYBIND11_MODULE(_core, m) {
           py::arg("pngs") = true, py::arg("glb") = true,
           "Writes the scene folder (spec.json, truth.json, cloud.ply, cloud.pcd, depth.png, "
           "depth_exact.png, labels.png, scene.glb) atomically, as `tangle generate` does.");
+}
 
+// Cloud and Tubes: what perception reads and writes.
+void BindCloudAndTubes(py::module_& m) {
   py::class_<PyCloud>(m, "Cloud", "A point cloud read from a PLY or PCD file (metres).")
       .def_property_readonly("organized", [](const PyCloud& c) { return c.cloud.IsOrganized(); })
       .def_property_readonly("width", [](const PyCloud& c) { return c.cloud.width; })
@@ -341,7 +331,10 @@ PYBIND11_MODULE(_core, m) {
             WriteTubesJson(path, t.result, t.params_json);
           },
           py::arg("path"), "Writes tubes.json (atomically), as `tangle perceive -o` does.");
+}
 
+// Scene functions: generate (one or a batch), load and render.
+void BindSceneFunctions(py::module_& m) {
   m.def(
       "generate",
       [](const py::object& spec, std::optional<std::uint64_t> seed,
@@ -444,6 +437,10 @@ PYBIND11_MODULE(_core, m) {
       },
       py::arg("truth"), py::arg("sensor") = py::none(), py::arg("seed") = 1);
 
+}
+
+// Perception and scoring: clouds in, tubes and metrics out.
+void BindPerceptionFunctions(py::module_& m) {
   m.def(
       "read_cloud",
       [](const fs::path& path, const std::string& units) {
@@ -487,4 +484,25 @@ PYBIND11_MODULE(_core, m) {
         return MetricsToJson(metrics);
       },
       py::arg("scene"), py::arg("tubes"));
+}
+
+}  // namespace
+}  // namespace tangle::python
+
+PYBIND11_MODULE(_core, m) {
+  using namespace tangle;
+  using namespace tangle::python;
+  m.doc() = "C++ core of the tangle module (use the functions of `tangle`).";
+  m.attr("__version__") = TANGLE_VERSION;
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+  BindScene(m);
+  BindCloudAndTubes(m);
+  BindSceneFunctions(m);
+  BindPerceptionFunctions(m);
 }
