@@ -23,7 +23,7 @@ endif()
 set_target_properties(tangle_sim tangle_perception PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 set(TANGLE_PY_DIR ${CMAKE_BINARY_DIR}/python/tangle)
-pybind11_add_module(tangle_python MODULE NO_EXTRAS src/module.cpp ${PROJECT_SOURCE_DIR}/tools/tangle/cli_util.cpp)
+pybind11_add_module(tangle_python MODULE NO_EXTRAS src/module.cpp)
 target_link_libraries(tangle_python PRIVATE tangle::scenes tangle::sim tangle::perception TBB::tbb)
 target_compile_definitions(tangle_python PRIVATE TANGLE_VERSION="${PROJECT_VERSION}")
 set_target_properties(tangle_python PROPERTIES OUTPUT_NAME _core LIBRARY_OUTPUT_DIRECTORY ${TANGLE_PY_DIR})

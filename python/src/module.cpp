@@ -20,10 +20,10 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-#include "../../tools/tangle/cli_util.h"
 #include "tangle/perception/evaluation.h"
 #include "tangle/perception/pipeline.h"
 #include "tangle/perception/tubes_io.h"
+#include "tangle/scenes/catalog.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/scenes/random.h"
@@ -66,7 +66,7 @@ std::string JsonDumps(const py::handle& obj) {
 SceneSpec SpecFrom(const py::object& spec, fs::path* spec_dir) {
   if (py::isinstance<py::str>(spec) || py::isinstance(spec, py::module_::import("os").attr("PathLike"))) {
     const std::string name = py::str(py::module_::import("os").attr("fspath")(spec));
-    return cli::LoadSpec(name, spec_dir);
+    return LoadSpec(name, spec_dir);
   }
   if (py::isinstance<py::dict>(spec)) {
     *spec_dir = fs::current_path();
@@ -343,7 +343,7 @@ void BindSceneFunctions(py::module_& m) {
         SceneSpec s = SpecFrom(spec, &spec_dir);
         if (seed) s.seed = *seed;
         if (sensor) {
-          cli::LoadSensorFlag(*sensor, "--sensor");  // the CLI's check and message
+          LoadSensorPresetFor(*sensor, "--sensor");  // the CLI's check and message
           s.sensor.preset = *sensor;
         }
         auto scene = std::make_unique<Scene>();
@@ -391,7 +391,7 @@ void BindSceneFunctions(py::module_& m) {
       "_bench_generate_cpp",
       [](const std::string& spec) {
         fs::path spec_dir;
-        const SceneSpec s = cli::LoadSpec(spec, &spec_dir);
+        const SceneSpec s = LoadSpec(spec, &spec_dir);
         py::gil_scoped_release release;
         const auto t = Clock::now();
         GeneratedScene g = GenerateScene(s, spec_dir);
@@ -424,7 +424,7 @@ void BindSceneFunctions(py::module_& m) {
         py::gil_scoped_release release;
         SensorSpec s = t.sensor;
         if (sensor) {
-          s = cli::LoadSensorFlag(*sensor, "--sensor");
+          s = LoadSensorPresetFor(*sensor, "--sensor");
           s.T_world_camera = t.sensor.T_world_camera;
         }
         scene->data = RenderTruth(t, s, seed);

@@ -3,20 +3,16 @@
 #include <filesystem>
 #include <string>
 
+#include "tangle/scenes/catalog.h"
 #include "tangle/scenes/scene_spec.h"
 #include "tangle/scenes/sensor.h"
 
 namespace tangle::cli {
 
-/// The folder of the built-in specs (TANGLE_SPECS_DIR env var, else DataDir()/specs).
-std::filesystem::path SpecsDir();
-
-/// A spec by path, or by built-in name ("paper_bin_10" -> scenes/specs/paper_bin_10.json).
-/// Throws InputError naming what was tried.
-std::filesystem::path ResolveSpecPath(const std::string& name_or_path);
-
-/// Reads and validates a spec (by path or built-in name); sets *spec_dir to its folder.
-SceneSpec LoadSpec(const std::string& name_or_path, std::filesystem::path* spec_dir = nullptr);
+// The catalogue (specs and presets by name) lives in scenes (tangle/scenes/catalog.h).
+using tangle::LoadSpec;
+using tangle::ResolveSpecPath;
+using tangle::SpecsDir;
 
 /// Applies the --seed and --sensor flags (empty: not given) to a spec read from `spec_path`
 /// and checks all of it before anything is simulated or written: a bad flag is named as the
