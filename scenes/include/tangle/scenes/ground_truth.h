@@ -1,6 +1,7 @@
 #pragma once
 // Exact ground truth of a generated (or imported) scene: truth.json.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,25 @@ struct SettleReport {
   std::string note;       ///< e.g. why a retry happened
 };
 
+/// Entanglement between the tubes of a pile (issue 17, computed by sim/picking.h
+/// ComputeEntanglement). One entry per pair of tubes that touch or interlock (a < b).
+struct TubePairTruth {
+  int a = 0;
+  int b = 0;
+  bool touching = false;     ///< surfaces within kTouchTolerance_m (picking.h)
+  int on_top_of = -1;        ///< a or b: the one resting on the other; -1 side by side
+  bool interlocked = false;  ///< lifting one of them carries the other up (lift test)
+};
+
+struct EntanglementTruth {
+  std::vector<TubePairTruth> pairs;
+  /// Per tube: its lift test carried it up and moved no other tube by >= the disturbance
+  /// threshold (2 cm).
+  std::vector<bool> free_to_lift;
+  /// Per tube: the other tubes its lift test moved (lifted or dragged), ascending.
+  std::vector<std::vector<int>> moved_by_lift;
+};
+
 struct GroundTruth {
   static constexpr int kFormatVersion = 1;
   static constexpr int kMinSectionPixels = 50;
@@ -47,6 +67,9 @@ struct GroundTruth {
   std::vector<TubeTruth> tubes;
   SettleReport settle;
   std::string source = "tangle";  ///< tangle | leao2022:<file>
+  /// Present when computed (`tangle generate --entanglement`, `tangle clear`); truth.json
+  /// files without it stay readable.
+  std::optional<EntanglementTruth> entanglement;
 };
 
 }  // namespace tangle

@@ -1,0 +1,107 @@
+#pragma once
+// A simulated pick on the true pile (issue 17): the tube under a grasp point is attached to a
+// kinematic gripper body by a force-limited fixed constraint, lifted and held, and the outcome
+// says whether it came out alone. Also the entanglement ground truth derived from such lifts.
+// Bullet stays inside picking.cpp. The model is rigid tubes and a rigid grasp: no finger
+// geometry, no gripper dynamics beyond the constraint and its force limit (docs/picking.md).
+#include <string>
+#include <vector>
+
+#include "tangle/scenes/bin.h"
+#include "tangle/scenes/ground_truth.h"
+#include "tangle/scenes/scene_spec.h"
+
+namespace tangle {
+
+enum class GripperType { kTwoFinger, kSuction };
+
+/// "two_finger" | "suction"; throws InputError naming `where` and the value otherwise.
+GripperType ParseGripperType(const std::string& name, const std::string& where = "--gripper");
+const char* GripperTypeName(GripperType type);
+
+/// A grasp in the world frame.
+struct Grasp {
+  Vec3 point_world = Vec3::Zero();  ///< [m] where the gripper touches the tube surface
+  /// Unit direction the gripper moves in to reach the point (from above: about -z).
+  Vec3 approach_world = -Vec3::UnitZ();
+  GripperType gripper = GripperType::kTwoFinger;
+  /// Index into the pile of the tube perception believes it grasps; -1 when unknown (then
+  /// the outcome is never wrong_tube).
+  int expected_tube = -1;
+};
+
+/// Pick parameters, SI units. Defaults: issue 17.
+struct PickParams {
+  double lift_height_m = 0.30;   ///< [m] gripper travel upward
+  double lift_speed_m_s = 0.20;  ///< [m/s] cruise speed of the lift
+  /// [s] the gripper reaches the cruise speed over this time (constant acceleration) so the
+  /// start of the lift is no impulse: 0.2 m/s over 0.1 s is 2 m/s^2, 0.2 g of extra load.
+  double lift_ramp_s = 0.10;
+  double hold_s = 1.0;           ///< [s] held at the top before the outcome is read
+  /// [m] a grasp point farther than this from every tube surface is `missed`.
+  double max_surface_distance_m = 0.005;
+  /// [m] another tube that moved this far (largest centreline node displacement) was lifted
+  /// or dragged: the pick is `entangled`.
+  double disturbed_displacement_m = 0.02;
+  /// [N] largest force the grasp transmits before it lets go (`dropped`). Two fingers:
+  /// 2 fingers x 40 N squeeze x friction 0.5 (PVC on rubber pads); suction: a 20 mm cup at
+  /// 60 kPa vacuum (19 N), derated to half for the seal on a 25 mm round tube.
+  double two_finger_force_limit_n = 40.0;
+  double suction_force_limit_n = 9.5;
+  /// [N m] torque limit of the grasp about any axis (fingers 20 mm wide: force x 0.01 m;
+  /// suction: cup radius 0.01 m x force).
+  double two_finger_torque_limit_n_m = 0.40;
+  double suction_torque_limit_n_m = 0.095;
+
+  void Validate(const std::string& where = "pick") const;
+};
+
+enum class PickOutcome { kSuccess, kEntangled, kDropped, kMissed, kWrongTube };
+const char* PickOutcomeName(PickOutcome outcome);
+
+struct PickResult {
+  PickOutcome outcome = PickOutcome::kMissed;
+  int target = -1;                   ///< pile index of the grasped tube, -1 when missed
+  double surface_distance_m = 0.0;   ///< [m] grasp point to the target's surface
+  /// Pile indices of the tubes carried up with the gripper at the end of the hold (their
+  /// centre rose by more than half the lift height), target included when it stayed held.
+  std::vector<int> lifted;
+  /// Pile indices of other tubes that moved >= disturbed_displacement_m but stayed behind.
+  std::vector<int> dragged;
+  /// [N] largest upward force the grasp applied, averaged over 50 ms (see picking.cpp)
+  double peak_vertical_force_n = 0.0;
+  double target_weight_n = 0.0;        ///< [N] the target's weight, for comparison
+  bool grasp_broke = false;            ///< the force or torque limit released the tube
+  double simulated_s = 0.0;            ///< [s] simulated time of the lift and hold
+  double wall_s = 0.0;                 ///< [s] CPU wall time (not repeatable)
+  /// Poses of every pile tube at the end of the hold (lifted ones in the gripper).
+  std::vector<Pose> T_world_tube_after;
+};
+
+/// Simulates `grasp` on `tubes` (their T_world_tube poses, e.g. a settled truth.json) in
+/// `bin`: bodies as physics.h builds them (capsule compounds, PVC mass, params' friction and
+/// restitution), the gripper a kinematic body that follows the lift profile, joined to the
+/// target at the grasp point by a fixed constraint that breaks at the force limit. The
+/// target is the tube whose surface is nearest the grasp point. Deterministic.
+/// Outcomes: missed (no surface within max_surface_distance_m), wrong_tube (the target is not
+/// grasp.expected_tube; the lift is still simulated), dropped (the target was not carried
+/// up), entangled (carried up, another tube lifted or dragged), success (carried up alone).
+/// Throws InputError for invalid tubes, bin, params or a non-finite grasp.
+PickResult SimulatePick(const std::vector<TubeTruth>& tubes, const Bin& bin,
+                        const PhysicsParams& physics, const Grasp& grasp,
+                        const PickParams& params = {});
+
+/// The grasp the entanglement truth uses for tube `index`: two fingers from straight above
+/// at the highest point of its centreline, on its top surface.
+Grasp TopGrasp(const std::vector<TubeTruth>& tubes, int index);
+
+/// [m] surfaces closer than this touch (settled contacts sit within Bullet's margins).
+constexpr double kTouchTolerance_m = 0.001;
+
+/// Runs one lift test per tube (SimulatePick with TopGrasp, two fingers, no force limit
+/// release in practice) and the contact geometry of every pair.
+EntanglementTruth ComputeEntanglement(const std::vector<TubeTruth>& tubes, const Bin& bin,
+                                      const PhysicsParams& physics,
+                                      const PickParams& params = {});
+
+}  // namespace tangle

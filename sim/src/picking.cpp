@@ -1,0 +1,537 @@
+// Simulated picks in Bullet (picking.h). The world mirrors physics.cpp's settling world
+// (capsule compounds, PVC mass, the bin as static boxes) so a pile settled there stays at
+// rest here; the gripper is a kinematic body joined to the target by a btFixedConstraint
+// whose joint feedback gives the grasp force and torque each step.
+#include "tangle/sim/picking.h"
+
+#include <btBulletDynamicsCommon.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <sstream>
+#include <string>
+
+#include "tangle/scenes/error.h"
+#include "tangle/sim/mesh.h"
+#include "tangle/sim/physics.h"
+
+namespace tangle {
+namespace {
+
+constexpr double kGravity_m_s2 = 9.81;
+/// The same contact constants as the settling world (physics.cpp), so a settled pile does not
+/// start moving when it is rebuilt here.
+constexpr btScalar kRollingFriction = 0.002f;
+constexpr btScalar kAngularDamping = 0.05f;
+constexpr btScalar kBoxMargin_m = 0.001f;
+constexpr double kMinPhysicsThickness_m = 0.10;
+/// [s] window over which the grasp force and torque are averaged before they are compared
+/// with the limits: a friction grip slips under a sustained load, not under a one-step
+/// contact impulse (50 ms is about the settling time of a compliant finger pad).
+constexpr double kSlipWindow_s = 0.05;
+/// Radius [m] of the gripper body's sphere; it collides with nothing, Bullet just needs a shape.
+constexpr btScalar kGripperShapeRadius_m = 0.001f;
+/// Sampling step [m] along a centreline when looking for a tube's grasp point.
+constexpr double kCentrelineStep_m = 0.005;
+/// A contact is "on top" when the line between the two closest centreline points is within
+/// 45 degrees of vertical (cos 45°); flatter contacts are side by side.
+constexpr double kOnTopCos = 0.70710678118654752;
+
+btVector3 ToBt(const Vec3& v) {
+  return btVector3(static_cast<btScalar>(v.x()), static_cast<btScalar>(v.y()),
+                   static_cast<btScalar>(v.z()));
+}
+Vec3 FromBt(const btVector3& v) { return Vec3(v.x(), v.y(), v.z()); }
+
+btTransform ToBt(const Pose& T) {
+  const Eigen::Quaterniond q(T.linear());
+  return btTransform(btQuaternion(static_cast<btScalar>(q.x()), static_cast<btScalar>(q.y()),
+                                  static_cast<btScalar>(q.z()), static_cast<btScalar>(q.w())),
+                     ToBt(Vec3(T.translation())));
+}
+
+Pose FromBt(const btTransform& t) {
+  const btQuaternion q = t.getRotation();
+  Pose T = Pose::Identity();
+  T.linear() = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()).normalized().toRotationMatrix();
+  T.translation() = FromBt(t.getOrigin());
+  return T;
+}
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+/// Closest points of segments [p0, p1] and [q0, q1] (clamped parameters; Ericson's method).
+void ClosestPoints(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1, Vec3* cp,
+                   Vec3* cq) {
+  const Vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0.0, t = 0.0;
+  if (a <= 1e-18 && e <= 1e-18) {
+  } else if (a <= 1e-18) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= 1e-18) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2), denom = a * e - b * b;
+      s = denom > 1e-18 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) {
+        t = 0.0;
+        s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1.0) {
+        t = 1.0;
+        s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  *cp = p0 + s * d1;
+  *cq = q0 + t * d2;
+}
+
+/// The pile in a Bullet world, plus the gripper. Members in creation order (destroyed in
+/// reverse); bodies leave the world before they are destroyed.
+class PickWorld {
+ public:
+  PickWorld(const std::vector<TubeTruth>& tubes, const Bin& bin, const PhysicsParams& params)
+      : params_(params) {
+    config_ = std::make_unique<btDefaultCollisionConfiguration>();
+    dispatcher_ = std::make_unique<btCollisionDispatcher>(config_.get());
+    broadphase_ = std::make_unique<btDbvtBroadphase>();
+    solver_ = std::make_unique<btSequentialImpulseConstraintSolver>();
+    world_ = std::make_unique<btDiscreteDynamicsWorld>(dispatcher_.get(), broadphase_.get(),
+                                                       solver_.get(), config_.get());
+    world_->setGravity(btVector3(0, 0, static_cast<btScalar>(-kGravity_m_s2)));
+    AddBin(bin);
+    for (const TubeTruth& t : tubes) AddTube(t.geometry, t.T_world_tube);
+  }
+
+  ~PickWorld() {
+    if (constraint_) world_->removeConstraint(constraint_.get());
+    if (gripper_) world_->removeRigidBody(gripper_.get());
+    for (auto it = bodies_.rbegin(); it != bodies_.rend(); ++it) world_->removeRigidBody(it->get());
+  }
+
+  PickWorld(const PickWorld&) = delete;
+  PickWorld& operator=(const PickWorld&) = delete;
+
+  /// Fixes tube `target` to a kinematic gripper body placed at `T_world_grasp`.
+  void Attach(int target, const Pose& T_world_grasp) {
+    gripper_shape_ = std::make_unique<btSphereShape>(kGripperShapeRadius_m);
+    gripper_motion_ = std::make_unique<btDefaultMotionState>(ToBt(T_world_grasp));
+    btRigidBody::btRigidBodyConstructionInfo info(0.0f, gripper_motion_.get(),
+                                                  gripper_shape_.get());
+    gripper_ = std::make_unique<btRigidBody>(info);
+    gripper_->setCollisionFlags(gripper_->getCollisionFlags() |
+                                btCollisionObject::CF_KINEMATIC_OBJECT |
+                                btCollisionObject::CF_NO_CONTACT_RESPONSE);
+    gripper_->setActivationState(DISABLE_DEACTIVATION);
+    world_->addRigidBody(gripper_.get(), /*group=*/0, /*mask=*/0);  // touches nothing
+    btRigidBody& tube = *bodies_[target];
+    const btTransform frame_in_tube = tube.getWorldTransform().inverse() * ToBt(T_world_grasp);
+    btTransform frame_in_gripper;
+    frame_in_gripper.setIdentity();
+    constraint_ = std::make_unique<btFixedConstraint>(*gripper_, tube, frame_in_gripper,
+                                                      frame_in_tube);
+    constraint_->setJointFeedback(&feedback_);
+    constraint_->enableFeedback(true);
+    world_->addConstraint(constraint_.get(), /*disableCollisionsBetweenLinkedBodies=*/true);
+    grasp_start_ = T_world_grasp;
+  }
+
+  /// Moves the gripper to grasp start + (0, 0, rise) and steps once. Returns the force on the
+  /// tube and the torque on the gripper about the grasp point from the last step.
+  void Step(double rise_m, Vec3* force_on_tube, Vec3* torque_at_grasp) {
+    if (gripper_) {
+      Pose T = grasp_start_;
+      T.translation().z() += rise_m;
+      gripper_motion_->setWorldTransform(ToBt(T));
+      feedback_ = btJointFeedback();
+    }
+    const double dt = 1.0 / params_.rate_hz;
+    world_->stepSimulation(static_cast<btScalar>(dt), 1, static_cast<btScalar>(dt));
+    if (force_on_tube) *force_on_tube = FromBt(feedback_.m_appliedForceBodyB);
+    if (torque_at_grasp) *torque_at_grasp = FromBt(feedback_.m_appliedTorqueBodyA);
+  }
+
+  void Release() {
+    if (constraint_ && constraint_->isEnabled()) constraint_->setEnabled(false);
+  }
+  bool Attached() const { return constraint_ && constraint_->isEnabled(); }
+
+  Pose TubePose(int i) const {
+    return FromBt(bodies_[i]->getWorldTransform()) * T_body_tube_[i];
+  }
+  int size() const { return static_cast<int>(bodies_.size()); }
+  double Mass(int i) const { return 1.0 / static_cast<double>(bodies_[i]->getInvMass()); }
+
+ private:
+  void AddBin(const Bin& bin) {
+    const auto boxes = BinBoxes(bin);
+    for (std::size_t k = 0; k < boxes.size(); ++k) {
+      Eigen::AlignedBox3d box = boxes[k];
+      // Thickened outward only, as in the settling world.
+      if (k == 0) box.min().z() = std::min(box.min().z(), -kMinPhysicsThickness_m);
+      if (k == 1) box.max().x() = std::max(box.max().x(), box.min().x() + kMinPhysicsThickness_m);
+      if (k == 2) box.min().x() = std::min(box.min().x(), box.max().x() - kMinPhysicsThickness_m);
+      if (k == 3) box.max().y() = std::max(box.max().y(), box.min().y() + kMinPhysicsThickness_m);
+      if (k == 4) box.min().y() = std::min(box.min().y(), box.max().y() - kMinPhysicsThickness_m);
+      auto shape = std::make_unique<btBoxShape>(ToBt(Vec3(0.5 * box.sizes())));
+      shape->setMargin(kBoxMargin_m);
+      btTransform t;
+      t.setIdentity();
+      t.setOrigin(ToBt(Vec3(box.center())));
+      auto motion = std::make_unique<btDefaultMotionState>(t);
+      btRigidBody::btRigidBodyConstructionInfo info(0.0f, motion.get(), shape.get());
+      info.m_friction = static_cast<btScalar>(params_.friction);
+      info.m_restitution = static_cast<btScalar>(params_.restitution);
+      auto body = std::make_unique<btRigidBody>(info);
+      world_->addRigidBody(body.get());
+      shapes_.push_back(std::move(shape));
+      motion_states_.push_back(std::move(motion));
+      static_bodies_.push_back(std::move(body));
+    }
+  }
+
+  void AddTube(const TubeGeometry& tube, const Pose& T_world_tube) {
+    // Capsules in the tube frame; Bullet's principal-axis transform then moves the body frame
+    // to the centre of mass and the principal axes (children weighted by length).
+    std::vector<btScalar> masses;
+    std::vector<btTransform> child_in_tube;
+    std::vector<btCapsuleShapeZ*> capsules;
+    const double mass_kg = TubeMass(tube, params_);
+    const double length_m = tube.Length();
+    auto staging = std::make_unique<btCompoundShape>(false);
+    for (const auto& s : tube.segments) {
+      const Vec3& a = tube.nodes[s[0]];
+      const Vec3& b = tube.nodes[s[1]];
+      const double l = (b - a).norm();
+      auto capsule = std::make_unique<btCapsuleShapeZ>(static_cast<btScalar>(tube.radius_m),
+                                                       static_cast<btScalar>(l));
+      Pose T_tube_child = Pose::Identity();
+      T_tube_child.linear() =
+          Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), (b - a) / l).toRotationMatrix();
+      T_tube_child.translation() = 0.5 * (a + b);
+      staging->addChildShape(ToBt(T_tube_child), capsule.get());
+      child_in_tube.push_back(ToBt(T_tube_child));
+      masses.push_back(static_cast<btScalar>(mass_kg * l / length_m));
+      capsules.push_back(capsule.get());
+      shapes_.push_back(std::move(capsule));
+    }
+    btTransform T_tube_body;
+    btVector3 inertia;
+    staging->calculatePrincipalAxisTransform(masses.data(), T_tube_body, inertia);
+    auto compound = std::make_unique<btCompoundShape>(true, static_cast<int>(capsules.size()));
+    const btTransform T_body_tube = T_tube_body.inverse();
+    for (std::size_t k = 0; k < capsules.size(); ++k) {
+      compound->addChildShape(T_body_tube * child_in_tube[k], capsules[k]);
+    }
+    auto motion = std::make_unique<btDefaultMotionState>(ToBt(T_world_tube) * T_tube_body);
+    btRigidBody::btRigidBodyConstructionInfo info(static_cast<btScalar>(mass_kg), motion.get(),
+                                                  compound.get(), inertia);
+    info.m_friction = static_cast<btScalar>(params_.friction);
+    info.m_restitution = static_cast<btScalar>(params_.restitution);
+    info.m_rollingFriction = kRollingFriction;
+    info.m_angularDamping = kAngularDamping;
+    auto body = std::make_unique<btRigidBody>(info);
+    body->setActivationState(DISABLE_DEACTIVATION);
+    body->setCcdMotionThreshold(static_cast<btScalar>(0.5 * tube.radius_m));
+    body->setCcdSweptSphereRadius(static_cast<btScalar>(0.9 * tube.radius_m));
+    world_->addRigidBody(body.get());
+    T_body_tube_.push_back(FromBt(T_body_tube));
+    shapes_.push_back(std::move(staging));
+    shapes_.push_back(std::move(compound));
+    motion_states_.push_back(std::move(motion));
+    bodies_.push_back(std::move(body));
+  }
+
+  PhysicsParams params_;
+  std::unique_ptr<btDefaultCollisionConfiguration> config_;
+  std::unique_ptr<btCollisionDispatcher> dispatcher_;
+  std::unique_ptr<btBroadphaseInterface> broadphase_;
+  std::unique_ptr<btSequentialImpulseConstraintSolver> solver_;
+  std::unique_ptr<btDiscreteDynamicsWorld> world_;
+  std::vector<std::unique_ptr<btCollisionShape>> shapes_;
+  std::vector<std::unique_ptr<btDefaultMotionState>> motion_states_;
+  std::vector<std::unique_ptr<btRigidBody>> static_bodies_;
+  std::vector<std::unique_ptr<btRigidBody>> bodies_;
+  std::vector<Pose> T_body_tube_;
+  std::unique_ptr<btSphereShape> gripper_shape_;
+  std::unique_ptr<btDefaultMotionState> gripper_motion_;
+  std::unique_ptr<btRigidBody> gripper_;
+  std::unique_ptr<btFixedConstraint> constraint_;
+  btJointFeedback feedback_;
+  Pose grasp_start_ = Pose::Identity();
+};
+
+/// Signed distance [m] from a world point to a tube's surface (negative inside).
+double SurfaceDistance(const TubeTruth& tube, const Vec3& p_world) {
+  return DistanceToCentreline(tube.geometry, tube.T_world_tube.inverse() * p_world) -
+         tube.geometry.radius_m;
+}
+
+/// Gripper height [m] above its start at time t of the lift profile: accelerate over ramp,
+/// cruise, decelerate over ramp, reaching `height` at ramp + height / speed.
+double LiftProfile(double t, const PickParams& p) {
+  const double v = p.lift_speed_m_s, r = p.lift_ramp_s, h = p.lift_height_m;
+  const double total = r + h / v;
+  if (t <= 0.0) return 0.0;
+  if (t >= total) return h;
+  if (r <= 0.0) return v * t;
+  const double a = v / r;
+  if (t < r) return 0.5 * a * t * t;
+  if (t <= total - r) return 0.5 * v * r + v * (t - r);
+  const double left = total - t;
+  return h - 0.5 * a * left * left;
+}
+
+}  // namespace
+
+GripperType ParseGripperType(const std::string& name, const std::string& where) {
+  if (name == "two_finger") return GripperType::kTwoFinger;
+  if (name == "suction") return GripperType::kSuction;
+  throw InputError(where + ": unknown gripper \"" + name + "\" (known: two_finger, suction)");
+}
+
+const char* GripperTypeName(GripperType type) {
+  return type == GripperType::kSuction ? "suction" : "two_finger";
+}
+
+const char* PickOutcomeName(PickOutcome outcome) {
+  switch (outcome) {
+    case PickOutcome::kSuccess: return "success";
+    case PickOutcome::kEntangled: return "entangled";
+    case PickOutcome::kDropped: return "dropped";
+    case PickOutcome::kMissed: return "missed";
+    case PickOutcome::kWrongTube: return "wrong_tube";
+  }
+  return "missed";
+}
+
+void PickParams::Validate(const std::string& where) const {
+  auto positive = [&where](double v, const char* field) {
+    if (!std::isfinite(v) || v <= 0.0) {
+      throw InputError(where + "." + field + ": must be finite and > 0, got " + Num(v));
+    }
+  };
+  positive(lift_height_m, "lift_height_m");
+  positive(lift_speed_m_s, "lift_speed_m_s");
+  if (!std::isfinite(lift_ramp_s) || lift_ramp_s < 0.0 ||
+      lift_speed_m_s * lift_ramp_s > lift_height_m) {
+    throw InputError(where + ".lift_ramp_s: must be >= 0 and ramp x speed <= lift height, got " +
+                     Num(lift_ramp_s));
+  }
+  if (!std::isfinite(hold_s) || hold_s < 0.0) {
+    throw InputError(where + ".hold_s: must be finite and >= 0, got " + Num(hold_s));
+  }
+  positive(max_surface_distance_m, "max_surface_distance_m");
+  positive(disturbed_displacement_m, "disturbed_displacement_m");
+  positive(two_finger_force_limit_n, "two_finger_force_limit_n");
+  positive(suction_force_limit_n, "suction_force_limit_n");
+  positive(two_finger_torque_limit_n_m, "two_finger_torque_limit_n_m");
+  positive(suction_torque_limit_n_m, "suction_torque_limit_n_m");
+}
+
+PickResult SimulatePick(const std::vector<TubeTruth>& tubes, const Bin& bin,
+                        const PhysicsParams& physics, const Grasp& grasp,
+                        const PickParams& params) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  bin.Validate("SimulatePick: bin");
+  ValidatePhysicsParams(physics, "SimulatePick: physics");
+  params.Validate("SimulatePick: pick");
+  for (std::size_t i = 0; i < tubes.size(); ++i) {
+    tubes[i].geometry.Validate("SimulatePick: tubes[" + std::to_string(i) + "]");
+    if (!tubes[i].T_world_tube.matrix().allFinite()) {
+      throw InputError("SimulatePick: tubes[" + std::to_string(i) + "].T_world_tube is not finite");
+    }
+  }
+  if (!grasp.point_world.allFinite() || !grasp.approach_world.allFinite() ||
+      grasp.approach_world.norm() < 1e-9) {
+    throw InputError("SimulatePick: the grasp point or approach is not finite");
+  }
+  const int n = static_cast<int>(tubes.size());
+  PickResult result;
+  result.T_world_tube_after.reserve(tubes.size());
+  for (const auto& t : tubes) result.T_world_tube_after.push_back(t.T_world_tube);
+
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < n; ++i) {
+    const double d = SurfaceDistance(tubes[i], grasp.point_world);
+    if (d < best) {
+      best = d;
+      result.target = i;
+    }
+  }
+  result.surface_distance_m = std::max(0.0, best);
+  if (result.target < 0 || best > params.max_surface_distance_m) {
+    result.target = -1;
+    result.outcome = PickOutcome::kMissed;
+    result.wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+    return result;
+  }
+
+  PickWorld world(tubes, bin, physics);
+  result.target_weight_n = world.Mass(result.target) * kGravity_m_s2;
+  Pose T_world_grasp = Pose::Identity();
+  T_world_grasp.translation() = grasp.point_world;
+  world.Attach(result.target, T_world_grasp);
+  const bool suction = grasp.gripper == GripperType::kSuction;
+  const double force_limit =
+      suction ? params.suction_force_limit_n : params.two_finger_force_limit_n;
+  const double torque_limit =
+      suction ? params.suction_torque_limit_n_m : params.two_finger_torque_limit_n_m;
+
+  const double dt = 1.0 / physics.rate_hz;
+  const double total_s = params.lift_ramp_s + params.lift_height_m / params.lift_speed_m_s +
+                         params.hold_s;
+  const auto steps = static_cast<long>(std::ceil(total_s * physics.rate_hz));
+  // The grasp load is averaged over kSlipWindow_s: a contact impulse of one step (a tube
+  // dropping onto the target) would otherwise read as tens of newtons.
+  const int window = std::max(1, static_cast<int>(std::lround(kSlipWindow_s * physics.rate_hz)));
+  std::vector<Vec3> forces(window, Vec3::Zero()), torques(window, Vec3::Zero());
+  Vec3 force_sum = Vec3::Zero(), torque_sum = Vec3::Zero();
+  for (long k = 1; k <= steps; ++k) {
+    Vec3 force, torque;
+    world.Step(LiftProfile(k * dt, params), &force, &torque);
+    if (!world.Attached()) continue;
+    const int slot = static_cast<int>(k % window);
+    force_sum += force - forces[slot];
+    torque_sum += torque - torques[slot];
+    forces[slot] = force;
+    torques[slot] = torque;
+    const long filled = std::min<long>(k, window);
+    const Vec3 mean_force = force_sum / static_cast<double>(filled);
+    const Vec3 mean_torque = torque_sum / static_cast<double>(filled);
+    result.peak_vertical_force_n = std::max(result.peak_vertical_force_n, mean_force.z());
+    if (mean_force.norm() > force_limit || mean_torque.norm() > torque_limit) {
+      world.Release();
+      result.grasp_broke = true;
+    }
+  }
+  result.simulated_s = steps * dt;
+
+  for (int i = 0; i < n; ++i) {
+    const Pose T = world.TubePose(i);
+    result.T_world_tube_after[i] = T;
+    const double rise = (T.translation() - tubes[i].T_world_tube.translation()).z();
+    if (rise > 0.5 * params.lift_height_m) {
+      result.lifted.push_back(i);
+      continue;
+    }
+    if (i == result.target) continue;
+    const std::vector<Vec3> before = tubes[i].NodesWorld();
+    const std::vector<Vec3> after = tubes[i].geometry.NodesIn(T);
+    double moved = 0.0;
+    for (std::size_t k = 0; k < before.size(); ++k) moved = std::max(moved, (after[k] - before[k]).norm());
+    if (moved >= params.disturbed_displacement_m) result.dragged.push_back(i);
+  }
+  const bool carried = world.Attached() && std::find(result.lifted.begin(), result.lifted.end(),
+                                                     result.target) != result.lifted.end();
+  const bool others = result.dragged.size() + result.lifted.size() > (carried ? 1u : 0u);
+  if (grasp.expected_tube >= 0 && grasp.expected_tube != result.target) {
+    result.outcome = PickOutcome::kWrongTube;
+  } else if (!carried) {
+    result.outcome = PickOutcome::kDropped;
+  } else if (others) {
+    result.outcome = PickOutcome::kEntangled;
+  } else {
+    result.outcome = PickOutcome::kSuccess;
+  }
+  result.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  return result;
+}
+
+Grasp TopGrasp(const std::vector<TubeTruth>& tubes, int index) {
+  const TubeTruth& tube = tubes.at(static_cast<std::size_t>(index));
+  const std::vector<Vec3> nodes = tube.NodesWorld();
+  const Vec3 centre = tube.T_world_tube.translation();  // tube frame origin: the centroid
+  Vec3 best = nodes.front();
+  double best_d = std::numeric_limits<double>::infinity();
+  for (const auto& s : tube.geometry.segments) {
+    const Vec3& a = nodes[s[0]];
+    const Vec3& b = nodes[s[1]];
+    const int samples = std::max(1, static_cast<int>(std::ceil((b - a).norm() / kCentrelineStep_m)));
+    for (int k = 0; k <= samples; ++k) {
+      const Vec3 p = a + (b - a) * (static_cast<double>(k) / samples);
+      const double d = (p - centre).norm();
+      if (d < best_d) {
+        best_d = d;
+        best = p;
+      }
+    }
+  }
+  Grasp g;
+  g.point_world = best + Vec3(0.0, 0.0, tube.geometry.radius_m);
+  g.approach_world = -Vec3::UnitZ();
+  g.gripper = GripperType::kTwoFinger;
+  g.expected_tube = index;
+  return g;
+}
+
+EntanglementTruth ComputeEntanglement(const std::vector<TubeTruth>& tubes, const Bin& bin,
+                                      const PhysicsParams& physics, const PickParams& params) {
+  const int n = static_cast<int>(tubes.size());
+  EntanglementTruth truth;
+  truth.free_to_lift.assign(tubes.size(), false);
+  truth.moved_by_lift.assign(tubes.size(), {});
+  std::vector<std::vector<int>> lifted(tubes.size());
+  for (int i = 0; i < n; ++i) {
+    const PickResult r = SimulatePick(tubes, bin, physics, TopGrasp(tubes, i), params);
+    truth.free_to_lift[i] = r.outcome == PickOutcome::kSuccess;
+    for (int j : r.lifted) {
+      if (j != i) lifted[i].push_back(j);
+    }
+    std::vector<int>& moved = truth.moved_by_lift[i];
+    moved = lifted[i];
+    moved.insert(moved.end(), r.dragged.begin(), r.dragged.end());
+    std::sort(moved.begin(), moved.end());
+  }
+  auto carries = [&lifted](int i, int j) {
+    return std::find(lifted[i].begin(), lifted[i].end(), j) != lifted[i].end();
+  };
+  for (int a = 0; a < n; ++a) {
+    const std::vector<Vec3> na = tubes[a].NodesWorld();
+    for (int b = a + 1; b < n; ++b) {
+      const std::vector<Vec3> nb = tubes[b].NodesWorld();
+      double gap = std::numeric_limits<double>::infinity();
+      Vec3 ca = Vec3::Zero(), cb = Vec3::Zero();
+      for (const auto& sa : tubes[a].geometry.segments) {
+        for (const auto& sb : tubes[b].geometry.segments) {
+          Vec3 pa, pb;
+          ClosestPoints(na[sa[0]], na[sa[1]], nb[sb[0]], nb[sb[1]], &pa, &pb);
+          const double d = (pb - pa).norm() - tubes[a].geometry.radius_m - tubes[b].geometry.radius_m;
+          if (d < gap) {
+            gap = d;
+            ca = pa;
+            cb = pb;
+          }
+        }
+      }
+      TubePairTruth pair;
+      pair.a = a;
+      pair.b = b;
+      pair.touching = gap <= kTouchTolerance_m;
+      pair.interlocked = carries(a, b) || carries(b, a);
+      if (!pair.touching && !pair.interlocked) continue;
+      const Vec3 d = cb - ca;
+      if (pair.touching && d.norm() > 0.0 && std::abs(d.z()) >= kOnTopCos * d.norm()) {
+        pair.on_top_of = d.z() > 0.0 ? b : a;
+      }
+      truth.pairs.push_back(pair);
+    }
+  }
+  return truth;
+}
+
+}  // namespace tangle

@@ -1,0 +1,184 @@
+#include "tangle/sim/picking.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "tangle/scenes/error.h"
+#include "tangle/sim/physics.h"
+#include "tangle/sim/tube_generator.h"
+
+namespace tangle {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kGravity_m_s2 = 9.81;
+/// The lift's peak vertical force on a lone tube is its weight plus the ramp's acceleration
+/// (0.2 m/s over 0.1 s: +20 %) plus solver jitter; more than +60 % would mean the tube drags
+/// something or the profile jerks.
+constexpr double kLoneForceOverWeightMax = 1.6;
+constexpr double kLoneForceOverWeightMin = 0.9;
+
+std::vector<TubeTruth> Settled(int count, std::uint64_t seed, Bin* bin) {
+  TubeSpec spec;
+  spec.count = count;
+  const std::vector<TubeGeometry> tubes = GenerateTubes(spec, seed);
+  const SettleResult settled = SettleTubes(tubes, *bin, PhysicsParams{}, seed);
+  std::vector<TubeTruth> out;
+  for (int i = 0; i < count; ++i) {
+    TubeTruth t;
+    t.id = i;
+    t.geometry = tubes[i];
+    t.T_world_tube = settled.T_world_tube[i];
+    out.push_back(t);
+  }
+  return out;
+}
+
+/// A straight 0.5 m bar along x at height z, and a U-shaped tube (plane y-z, arc of centreline
+/// radius 0.03 m around the bar's axis, legs 0.1 m straight down) hung over it at x = 0.1:
+/// the U's arc clears the bar by 5 mm, so it drops onto the bar and hangs there.
+std::vector<TubeTruth> HookedPair(double z) {
+  const double r = 0.0125;
+  TubeTruth bar;
+  bar.id = 0;
+  bar.geometry.radius_m = r;
+  bar.geometry.nodes = {Vec3(-0.25, 0, 0), Vec3(0.25, 0, 0)};
+  bar.geometry.segments = {{0, 1}};
+  bar.T_world_tube.translation() = Vec3(0, 0, z);
+  TubeTruth hook;
+  hook.id = 1;
+  hook.geometry.radius_m = r;
+  const double arc_r = 0.03, leg = 0.10;
+  const int arc_segments = 16;
+  hook.geometry.nodes.push_back(Vec3(0, arc_r, -leg));
+  for (int k = 0; k <= arc_segments; ++k) {
+    const double phi = kPi * k / arc_segments;
+    hook.geometry.nodes.push_back(Vec3(0, arc_r * std::cos(phi), arc_r * std::sin(phi)));
+  }
+  hook.geometry.nodes.push_back(Vec3(0, -arc_r, -leg));
+  for (int k = 0; k + 1 < static_cast<int>(hook.geometry.nodes.size()); ++k) {
+    hook.geometry.segments.push_back({k, k + 1});
+  }
+  hook.T_world_tube.translation() = Vec3(0.1, 0, z);
+  return {bar, hook};
+}
+
+bool Contains(const std::vector<int>& v, int x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+
+TEST(Picking, LoneTubeIsPickedAlone) {
+  Bin bin;
+  const std::vector<TubeTruth> pile = Settled(1, 7, &bin);
+  const Grasp grasp = TopGrasp(pile, 0);
+  const PickResult r = SimulatePick(pile, bin, PhysicsParams{}, grasp);
+  EXPECT_EQ(r.outcome, PickOutcome::kSuccess) << PickOutcomeName(r.outcome);
+  EXPECT_EQ(r.target, 0);
+  EXPECT_EQ(r.lifted, std::vector<int>{0});
+  EXPECT_TRUE(r.dragged.empty());
+  EXPECT_FALSE(r.grasp_broke);
+  const double weight = TubeMass(pile[0].geometry, PhysicsParams{}) * kGravity_m_s2;
+  EXPECT_NEAR(r.target_weight_n, weight, 1e-3 * weight);
+  EXPECT_GE(r.peak_vertical_force_n, kLoneForceOverWeightMin * weight);
+  EXPECT_LE(r.peak_vertical_force_n, kLoneForceOverWeightMax * weight);
+  // Lifted by the lift height (0.3 m) within a centimetre of sag and swing.
+  const double rise = (r.T_world_tube_after[0].translation() - pile[0].T_world_tube.translation()).z();
+  EXPECT_NEAR(rise, PickParams{}.lift_height_m, 0.01);
+  const PickParams p;
+  EXPECT_NEAR(r.simulated_s, p.lift_ramp_s + p.lift_height_m / p.lift_speed_m_s + p.hold_s, 0.01);
+}
+
+TEST(Picking, HookedTubesLiftTogether) {
+  const std::vector<TubeTruth> pile = HookedPair(0.15);
+  Grasp grasp;
+  grasp.point_world = Vec3(-0.1, 0, 0.15 + 0.0125);
+  grasp.expected_tube = 0;
+  const PickResult r = SimulatePick(pile, Bin{}, PhysicsParams{}, grasp);
+  EXPECT_EQ(r.outcome, PickOutcome::kEntangled) << PickOutcomeName(r.outcome);
+  EXPECT_EQ(r.target, 0);
+  EXPECT_TRUE(Contains(r.lifted, 0));
+  EXPECT_TRUE(Contains(r.lifted, 1));
+  // The grasp carries both tubes: the force exceeds the bar's own weight by the hook's.
+  const double bar_weight = TubeMass(pile[0].geometry, PhysicsParams{}) * kGravity_m_s2;
+  const double hook_weight = TubeMass(pile[1].geometry, PhysicsParams{}) * kGravity_m_s2;
+  EXPECT_GE(r.peak_vertical_force_n, 0.9 * (bar_weight + hook_weight));
+}
+
+TEST(Picking, GraspOnTheOtherTubeIsWrongTube) {
+  const std::vector<TubeTruth> pile = HookedPair(0.15);
+  Grasp grasp;
+  grasp.point_world = Vec3(-0.1, 0, 0.15 + 0.0125);
+  grasp.expected_tube = 1;
+  EXPECT_EQ(SimulatePick(pile, Bin{}, PhysicsParams{}, grasp).outcome, PickOutcome::kWrongTube);
+}
+
+TEST(Picking, GraspInTheAirIsMissed) {
+  Bin bin;
+  const std::vector<TubeTruth> pile = Settled(1, 7, &bin);
+  Grasp grasp = TopGrasp(pile, 0);
+  grasp.point_world.z() += 0.1;
+  const PickResult r = SimulatePick(pile, bin, PhysicsParams{}, grasp);
+  EXPECT_EQ(r.outcome, PickOutcome::kMissed);
+  EXPECT_EQ(r.target, -1);
+  EXPECT_TRUE(r.lifted.empty());
+  // Just inside the 5 mm tolerance it is a grasp.
+  grasp.point_world.z() -= 0.1 - 0.004;
+  EXPECT_EQ(SimulatePick(pile, bin, PhysicsParams{}, grasp).outcome, PickOutcome::kSuccess);
+}
+
+TEST(Picking, WeakGraspDropsTheTube) {
+  Bin bin;
+  const std::vector<TubeTruth> pile = Settled(1, 7, &bin);
+  PickParams params;
+  const double weight = TubeMass(pile[0].geometry, PhysicsParams{}) * kGravity_m_s2;
+  params.two_finger_force_limit_n = 0.5 * weight;  // cannot hold the tube's weight
+  const PickResult r = SimulatePick(pile, bin, PhysicsParams{}, TopGrasp(pile, 0), params);
+  EXPECT_EQ(r.outcome, PickOutcome::kDropped);
+  EXPECT_TRUE(r.grasp_broke);
+  EXPECT_TRUE(r.lifted.empty());
+}
+
+TEST(Picking, Deterministic) {
+  Bin bin;
+  const std::vector<TubeTruth> pile = Settled(5, 11, &bin);
+  const PickResult a = SimulatePick(pile, bin, PhysicsParams{}, TopGrasp(pile, 2));
+  const PickResult b = SimulatePick(pile, bin, PhysicsParams{}, TopGrasp(pile, 2));
+  EXPECT_EQ(a.outcome, b.outcome);
+  EXPECT_EQ(a.peak_vertical_force_n, b.peak_vertical_force_n);
+  for (std::size_t i = 0; i < pile.size(); ++i) {
+    EXPECT_TRUE(a.T_world_tube_after[i].matrix() == b.T_world_tube_after[i].matrix());
+  }
+}
+
+TEST(Picking, EntanglementTruthOfTheHookedPair) {
+  const std::vector<TubeTruth> pile = HookedPair(0.15);
+  const EntanglementTruth e = ComputeEntanglement(pile, Bin{}, PhysicsParams{});
+  ASSERT_EQ(e.free_to_lift.size(), 2u);
+  EXPECT_FALSE(e.free_to_lift[0]);
+  EXPECT_EQ(e.moved_by_lift[0], std::vector<int>{1});
+  ASSERT_EQ(e.pairs.size(), 1u);
+  EXPECT_TRUE(e.pairs[0].interlocked);
+  EXPECT_FALSE(e.pairs[0].touching);  // 5 mm apart before the hook drops
+}
+
+TEST(Picking, EntanglementTruthOfALoneTube) {
+  Bin bin;
+  const std::vector<TubeTruth> pile = Settled(1, 7, &bin);
+  const EntanglementTruth e = ComputeEntanglement(pile, bin, PhysicsParams{});
+  EXPECT_EQ(e.free_to_lift, std::vector<bool>{true});
+  EXPECT_TRUE(e.pairs.empty());
+}
+
+TEST(Picking, BadInputs) {
+  EXPECT_THROW(ParseGripperType("vacuum"), InputError);
+  EXPECT_EQ(ParseGripperType("suction"), GripperType::kSuction);
+  PickParams p;
+  p.lift_speed_m_s = 0.0;
+  EXPECT_THROW(p.Validate(), InputError);
+  Grasp g;
+  g.point_world.x() = std::nan("");
+  EXPECT_THROW(SimulatePick(HookedPair(0.15), Bin{}, PhysicsParams{}, g), InputError);
+}
+
+}  // namespace
+}  // namespace tangle
