@@ -1,0 +1,98 @@
+#pragma once
+// Grasp candidates on perceived tubes and their ranking (issue 17). Candidates sit on the
+// visible straight stretches (the fitted cylinders) and are checked for clearance against the
+// measured cloud, seen as a height map along the cell's "up" direction: the sensor looks from
+// above, so the highest measured point over each small cell is what a gripper coming from
+// above can hit. Everything is in the cloud's frame (the camera frame for sensor clouds);
+// `up` is the world's up direction in that frame (known in a calibrated cell).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tangle/perception/tubes.h"
+#include "tangle/scenes/cloud.h"
+
+namespace tangle {
+
+enum class GraspKind { kTwoFinger, kSuction };
+
+/// Gripper geometry, SI units.
+struct GripperParams {
+  GraspKind kind = GraspKind::kTwoFinger;
+  /// Two fingers: inner distance of the open fingers [m] (a 25 mm tube with 12.5 mm to
+  /// spare on each side), finger cross-section [m] across and along the tube.
+  double opening_m = 0.05;
+  double finger_thickness_m = 0.01;
+  double finger_width_m = 0.02;
+  /// The fingers reach this far below the tube's axis [m] to cage it (a quarter radius).
+  double finger_below_axis_m = 0.003;
+  /// Largest angle [rad] between the approach and straight down (30°).
+  double approach_cone_rad = 0.5236;
+  /// Suction cup diameter [m] (must not exceed the tube's diameter to seal on it).
+  double suction_diameter_m = 0.02;
+};
+
+struct GraspParams {
+  GripperParams gripper;
+  double sample_step_m = 0.01;     ///< [m] spacing of candidates along a cylinder
+  double height_cell_m = 0.0025;   ///< [m] side of a height-map cell
+  /// [m] a measured surface this much above the finger tips (or the cup) collides: 10 sigma
+  /// of the Zivid's depth noise at 0.85 m (0.15 mm) plus the cell's slope on a tube flank.
+  double clearance_tolerance_m = 0.002;
+  double bin_length_m = 0.005;     ///< [m] axial bins for visibility along a cylinder
+  int min_points_per_bin = 5;      ///< a bin with fewer tube points is not visible
+  /// [m] beyond each end of a perceived tube the chain is probed this far for a surface above
+  /// it (the tube continuing under another one).
+  double end_probe_m = 0.03;
+
+  void Validate(const std::string& where = "grasp") const;
+};
+
+struct GraspCandidate {
+  int tube = -1;      ///< index into PerceptionResult::tubes
+  int cylinder = -1;  ///< index into that tube's cylinders
+  Vec3 point = Vec3::Zero();     ///< [m] on the tube's top surface
+  Vec3 approach = Vec3::Zero();  ///< unit, the gripper's motion toward the point
+  Vec3 axis = Vec3::Zero();      ///< unit tube axis at the point
+  double height_m = 0.0;         ///< [m] up . point
+  /// [m] length of the contiguous visible, uncovered run of the cylinder holding the point.
+  double free_stretch_m = 0.0;
+  /// Fraction of the tube's chain (with its gaps and end probes) that has a surface above it.
+  double tube_occlusion = 0.0;
+};
+
+struct GraspSummary {
+  int samples = 0;           ///< positions tried
+  int outside_cone = 0;      ///< rejected: tube too steep for the approach cone
+  int not_visible = 0;       ///< rejected: too few tube points under the gripper
+  int collision = 0;         ///< rejected: fingers or cup would hit measured points
+  int too_narrow = 0;        ///< rejected: tube wider than the opening or narrower than the cup
+};
+
+/// Candidates of every perceived tube, in tube then cylinder then position order. `up` need
+/// not be normalized. Throws InputError for invalid params or a zero `up`.
+std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const PerceptionResult& perceived,
+                                            const Vec3& up, const GraspParams& params,
+                                            GraspSummary* summary = nullptr);
+
+enum class GraspPolicy { kHighest, kLeastOccluded, kLongestFreeStretch, kRandom, kOracle };
+
+/// "highest" | "least_occluded" | "longest_free_stretch" | "random" | "oracle"; InputError
+/// naming `where` and the value otherwise.
+GraspPolicy ParseGraspPolicy(const std::string& name, const std::string& where = "--policy");
+const char* GraspPolicyName(GraspPolicy policy);
+std::vector<std::string> GraspPolicyNames();
+
+/// Candidate indices, best first:
+/// - highest: by height;
+/// - least_occluded: by tube_occlusion, then height;
+/// - longest_free_stretch: by free_stretch_m, then height;
+/// - random: a uniform shuffle from `seed`;
+/// - oracle: tubes with `oracle_free[tube]` first (ground truth free_to_lift mapped onto the
+///   perceived tubes by the caller), then height. Throws std::invalid_argument when
+///   `oracle_free` is missing or too short for oracle.
+/// Ties keep candidate order, so the ranking is deterministic.
+std::vector<int> RankGrasps(const std::vector<GraspCandidate>& candidates, GraspPolicy policy,
+                            std::uint64_t seed, const std::vector<bool>* oracle_free = nullptr);
+
+}  // namespace tangle

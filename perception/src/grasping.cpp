@@ -1,0 +1,416 @@
+// Grasp candidates and ranking (grasping.h). The clearance test uses a height map: the
+// measured points binned into square cells of the plane normal to `up`, each cell keeping its
+// second-highest point so that one outlier (Zivid: 2e-4 of the pixels, +-5 cm) does not
+// block a grasp; a cell at 0.85 m holds ~70 pixels.
+#include "tangle/perception/grasping.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "param_checks.h"
+#include "tangle/scenes/error.h"
+#include "tangle/scenes/random.h"
+
+namespace tangle {
+namespace {
+
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+/// Height maps are capped at this many cells; a larger extent gets bigger cells (a cloud with
+/// far outliers, not a bin).
+constexpr double kMaxCells = 16.0e6;
+/// A tube point belongs to the nearest cylinder when within this of its surface [m].
+constexpr double kPointToCylinder_m = 0.005;
+/// Half-width of the strip over a tube's axis probed for a surface above it, as a fraction
+/// of the radius (the middle of the tube's top, away from its flanks' slope).
+constexpr double kCoverStripFraction = 0.5;
+
+class HeightMap {
+ public:
+  HeightMap(const Cloud& cloud, const Vec3& up, double cell) : up_(up.normalized()) {
+    e1_ = up_.unitOrthogonal();
+    e2_ = up_.cross(e1_);
+    double min1 = std::numeric_limits<double>::infinity(), max1 = -min1, min2 = min1, max2 = -min1;
+    for (const Vec3f& pf : cloud.points) {
+      if (!pf.allFinite()) continue;
+      const Vec3 p = pf.cast<double>();
+      min1 = std::min(min1, e1_.dot(p));
+      max1 = std::max(max1, e1_.dot(p));
+      min2 = std::min(min2, e2_.dot(p));
+      max2 = std::max(max2, e2_.dot(p));
+    }
+    if (!(max1 >= min1)) {
+      min1 = max1 = min2 = max2 = 0.0;
+    }
+    cell_ = cell;
+    const double area = (max1 - min1 + cell) * (max2 - min2 + cell);
+    if (area / (cell_ * cell_) > kMaxCells) cell_ = std::sqrt(area / kMaxCells);
+    o1_ = min1;
+    o2_ = min2;
+    n1_ = static_cast<int>((max1 - min1) / cell_) + 1;
+    n2_ = static_cast<int>((max2 - min2) / cell_) + 1;
+    top1_.assign(static_cast<std::size_t>(n1_) * n2_, kNegInf);
+    top2_.assign(top1_.size(), kNegInf);
+    for (const Vec3f& pf : cloud.points) {
+      if (!pf.allFinite()) continue;
+      const Vec3 p = pf.cast<double>();
+      const std::size_t k = Index(p);
+      const double h = up_.dot(p);
+      if (h > top1_[k]) {
+        top2_[k] = top1_[k];
+        top1_[k] = h;
+      } else if (h > top2_[k]) {
+        top2_[k] = h;
+      }
+    }
+  }
+
+  const Vec3& up() const { return up_; }
+
+  /// Highest robust surface over the rectangle centred at c with unit directions u, v (both
+  /// normal to up, or projected onto the plane) and half-sizes hu, hv [m]. -inf if empty.
+  double MaxOverRect(const Vec3& c, const Vec3& u, const Vec3& v, double hu, double hv) const {
+    const Eigen::Vector2d c2(e1_.dot(c), e2_.dot(c));
+    Eigen::Vector2d u2(e1_.dot(u), e2_.dot(u)), v2(e1_.dot(v), e2_.dot(v));
+    const double lu = u2.norm(), lv = v2.norm();
+    if (lu < 1e-9 || lv < 1e-9) return kNegInf;
+    hu *= lu;
+    hv *= lv;
+    u2 /= lu;
+    v2 /= lv;
+    const double r = std::abs(hu * u2.x()) + std::abs(hv * v2.x());
+    const double s = std::abs(hu * u2.y()) + std::abs(hv * v2.y());
+    double best = kNegInf;
+    ForCells(c2, r, s, [&](const Eigen::Vector2d& q, std::size_t k) {
+      const Eigen::Vector2d d = q - c2;
+      if (std::abs(d.dot(u2)) <= hu && std::abs(d.dot(v2)) <= hv) best = std::max(best, top2_[k]);
+    });
+    return best;
+  }
+
+  /// Highest robust surface over the disc of radius rho around c. -inf if empty.
+  double MaxOverDisc(const Vec3& c, double rho) const {
+    const Eigen::Vector2d c2(e1_.dot(c), e2_.dot(c));
+    double best = kNegInf;
+    ForCells(c2, rho, rho, [&](const Eigen::Vector2d& q, std::size_t k) {
+      if ((q - c2).squaredNorm() <= rho * rho) best = std::max(best, top2_[k]);
+    });
+    return best;
+  }
+
+ private:
+  std::size_t Index(const Vec3& p) const {
+    const int i = std::clamp(static_cast<int>((e1_.dot(p) - o1_) / cell_), 0, n1_ - 1);
+    const int j = std::clamp(static_cast<int>((e2_.dot(p) - o2_) / cell_), 0, n2_ - 1);
+    return static_cast<std::size_t>(j) * n1_ + i;
+  }
+
+  /// Calls f(cell centre, index) for every cell whose centre lies in the box c +- (r, s);
+  /// a footprint smaller than a cell gets the cell it lies in.
+  template <class F>
+  void ForCells(const Eigen::Vector2d& c, double r, double s, F f) const {
+    const int i0 = std::max(0, static_cast<int>(std::floor((c.x() - r - o1_) / cell_ - 0.5)));
+    const int i1 = std::min(n1_ - 1, static_cast<int>(std::ceil((c.x() + r - o1_) / cell_ - 0.5)));
+    const int j0 = std::max(0, static_cast<int>(std::floor((c.y() - s - o2_) / cell_ - 0.5)));
+    const int j1 = std::min(n2_ - 1, static_cast<int>(std::ceil((c.y() + s - o2_) / cell_ - 0.5)));
+    for (int j = j0; j <= j1; ++j) {
+      for (int i = i0; i <= i1; ++i) {
+        const Eigen::Vector2d q(o1_ + (i + 0.5) * cell_, o2_ + (j + 0.5) * cell_);
+        f(q, static_cast<std::size_t>(j) * n1_ + i);
+      }
+    }
+  }
+
+  Vec3 up_, e1_, e2_;
+  double cell_ = 0.0, o1_ = 0.0, o2_ = 0.0;
+  int n1_ = 1, n2_ = 1;
+  std::vector<double> top1_, top2_;
+};
+
+/// Unit direction normal to `axis`, as close to `up` as possible; zero for a vertical axis.
+Vec3 TopNormal(const Vec3& axis, const Vec3& up) {
+  const Vec3 n = up - up.dot(axis) * axis;
+  return n.norm() < 1e-9 ? Vec3::Zero() : Vec3(n.normalized());
+}
+
+/// True when something measured lies above the tube's top over a strip of `half_length` [m]
+/// along the axis at axis point q.
+bool Covered(const HeightMap& map, const Vec3& q, const Vec3& axis, double radius,
+             double half_length, double tolerance) {
+  const Vec3 n = TopNormal(axis, map.up());
+  if (n.isZero()) return false;
+  const Vec3 s = axis.cross(n);
+  const double top = map.up().dot(q) + radius * n.dot(map.up());
+  return map.MaxOverRect(q + radius * n, s, axis, kCoverStripFraction * radius, half_length) >
+         top + tolerance;
+}
+
+/// Covered samples / all samples along the tube's chain: its cylinders, the gaps between
+/// them, and end_probe_m beyond each end.
+double TubeOcclusion(const HeightMap& map, const PerceivedTube& tube, const GraspParams& p) {
+  int covered = 0, total = 0;
+  auto walk = [&](const Vec3& a, const Vec3& b, double radius) {
+    const double len = (b - a).norm();
+    if (len < 1e-9) return;
+    const Vec3 axis = (b - a) / len;
+    const int steps = std::max(1, static_cast<int>(std::ceil(len / p.bin_length_m)));
+    for (int k = 0; k < steps; ++k) {
+      const Vec3 q = a + axis * (len * (k + 0.5) / steps);
+      covered += Covered(map, q, axis, radius, 0.5 * len / steps, p.clearance_tolerance_m);
+      ++total;
+    }
+  };
+  const auto& cyl = tube.cylinders;
+  for (std::size_t k = 0; k < cyl.size(); ++k) {
+    walk(cyl[k].end0, cyl[k].end1, cyl[k].radius_m);
+    if (k + 1 < cyl.size()) walk(cyl[k].end1, cyl[k + 1].end0, cyl[k].radius_m);
+  }
+  if (!cyl.empty()) {
+    walk(cyl.front().end0 - cyl.front().axis * p.end_probe_m, cyl.front().end0, cyl.front().radius_m);
+    walk(cyl.back().end1, cyl.back().end1 + cyl.back().axis * p.end_probe_m, cyl.back().radius_m);
+  }
+  return total > 0 ? static_cast<double>(covered) / total : 0.0;
+}
+
+}  // namespace
+
+void GraspParams::Validate(const std::string& where) const {
+  auto positive = [&where](double v, const std::string& field) {
+    if (!std::isfinite(v) || v <= 0.0) {
+      throw InputError(where + "." + field + " = " + detail::Num(v) + ": must be finite and > 0");
+    }
+  };
+  positive(gripper.opening_m, "gripper.opening_m");
+  positive(gripper.finger_thickness_m, "gripper.finger_thickness_m");
+  positive(gripper.finger_width_m, "gripper.finger_width_m");
+  positive(gripper.suction_diameter_m, "gripper.suction_diameter_m");
+  positive(sample_step_m, "sample_step_m");
+  positive(height_cell_m, "height_cell_m");
+  positive(bin_length_m, "bin_length_m");
+  if (!std::isfinite(gripper.finger_below_axis_m)) {
+    throw InputError(where + ".gripper.finger_below_axis_m: must be finite");
+  }
+  if (!std::isfinite(gripper.approach_cone_rad) || gripper.approach_cone_rad < 0.0 ||
+      gripper.approach_cone_rad > 1.5707963267948966) {
+    throw InputError(where + ".gripper.approach_cone_rad = " +
+                     detail::Num(gripper.approach_cone_rad) + ": must be in [0, pi/2]");
+  }
+  if (!std::isfinite(clearance_tolerance_m) || clearance_tolerance_m < 0.0) {
+    throw InputError(where + ".clearance_tolerance_m = " + detail::Num(clearance_tolerance_m) +
+                     ": must be finite and >= 0");
+  }
+  if (!std::isfinite(end_probe_m) || end_probe_m < 0.0) {
+    throw InputError(where + ".end_probe_m = " + detail::Num(end_probe_m) + ": must be >= 0");
+  }
+  if (min_points_per_bin < 0) {
+    throw InputError(where + ".min_points_per_bin = " + std::to_string(min_points_per_bin) +
+                     ": must be >= 0");
+  }
+}
+
+std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const PerceptionResult& perceived,
+                                            const Vec3& up_in, const GraspParams& p,
+                                            GraspSummary* summary) {
+  p.Validate();
+  if (!up_in.allFinite() || up_in.norm() < 1e-9) {
+    throw InputError("GraspCandidates: the up direction must be finite and non-zero");
+  }
+  const Vec3 up = up_in.normalized();
+  GraspSummary sum;
+  std::vector<GraspCandidate> out;
+  const HeightMap map(cloud, up, p.height_cell_m);
+  const GripperParams& g = p.gripper;
+  const bool suction = g.kind == GraspKind::kSuction;
+  const double half_span = suction ? 0.5 * g.suction_diameter_m : 0.5 * g.finger_width_m;
+  const double cos_cone = std::cos(g.approach_cone_rad);
+
+  for (std::size_t ti = 0; ti < perceived.tubes.size(); ++ti) {
+    const PerceivedTube& tube = perceived.tubes[ti];
+    const auto& cyl = tube.cylinders;
+    if (cyl.empty()) continue;
+    // Tube points into axial bins of their nearest cylinder.
+    std::vector<std::vector<int>> bins(cyl.size());
+    for (std::size_t k = 0; k < cyl.size(); ++k) {
+      bins[k].assign(static_cast<std::size_t>(std::ceil(cyl[k].length_m / p.bin_length_m)) + 1, 0);
+    }
+    for (int idx : tube.point_indices) {
+      if (idx < 0 || static_cast<std::size_t>(idx) >= cloud.points.size()) continue;
+      const Vec3f& pf = cloud.points[static_cast<std::size_t>(idx)];
+      if (!pf.allFinite()) continue;
+      const Vec3 q = pf.cast<double>();
+      int best = -1;
+      double best_d = std::numeric_limits<double>::infinity(), best_t = 0.0;
+      for (std::size_t k = 0; k < cyl.size(); ++k) {
+        const double t = std::clamp((q - cyl[k].end0).dot(cyl[k].axis), 0.0, cyl[k].length_m);
+        const double d = (q - (cyl[k].end0 + t * cyl[k].axis)).norm() - cyl[k].radius_m;
+        if (d < best_d) {
+          best_d = d;
+          best = static_cast<int>(k);
+          best_t = t;
+        }
+      }
+      if (best < 0 || std::abs(best_d) > kPointToCylinder_m) continue;
+      auto& b = bins[static_cast<std::size_t>(best)];
+      ++b[std::min(b.size() - 1, static_cast<std::size_t>(best_t / p.bin_length_m))];
+    }
+    const double occlusion = TubeOcclusion(map, tube, p);
+
+    for (std::size_t k = 0; k < cyl.size(); ++k) {
+      const Cylinder& c = cyl[k];
+      const Vec3 axis = c.axis.normalized();
+      const Vec3 n = TopNormal(axis, up);
+      // Free bins: visible and nothing measured above the tube's top.
+      const int nb = static_cast<int>(bins[k].size());
+      std::vector<char> free(static_cast<std::size_t>(nb), 0);
+      for (int b = 0; b < nb; ++b) {
+        const double t = std::min(c.length_m, (b + 0.5) * p.bin_length_m);
+        free[b] = bins[k][b] >= p.min_points_per_bin &&
+                  !Covered(map, c.end0 + t * axis, axis, c.radius_m, 0.5 * p.bin_length_m,
+                           p.clearance_tolerance_m);
+      }
+      if (c.length_m < 2.0 * half_span) continue;
+      const int samples = static_cast<int>(std::floor((c.length_m - 2.0 * half_span) / p.sample_step_m)) + 1;
+      const double start = 0.5 * (c.length_m - (samples - 1) * p.sample_step_m);
+      for (int s = 0; s < samples; ++s) {
+        ++sum.samples;
+        const double t = start + s * p.sample_step_m;
+        if (n.isZero() || n.dot(up) < cos_cone) {
+          ++sum.outside_cone;
+          continue;
+        }
+        const int b0 = std::max(0, static_cast<int>((t - half_span) / p.bin_length_m));
+        const int b1 = std::min(nb - 1, static_cast<int>((t + half_span) / p.bin_length_m));
+        bool visible = true;
+        for (int b = b0; b <= b1 && visible; ++b) visible = bins[k][b] >= p.min_points_per_bin;
+        if (!visible) {
+          ++sum.not_visible;
+          continue;
+        }
+        const Vec3 a = c.end0 + t * axis;
+        const Vec3 top = a + c.radius_m * n;
+        if (suction) {
+          if (g.suction_diameter_m > 2.0 * c.radius_m) {
+            ++sum.too_narrow;
+            continue;
+          }
+          if (map.MaxOverDisc(top, 0.5 * g.suction_diameter_m) > up.dot(top) + p.clearance_tolerance_m) {
+            ++sum.collision;
+            continue;
+          }
+        } else {
+          if (g.opening_m < 2.0 * c.radius_m + 2.0 * p.height_cell_m) {
+            ++sum.too_narrow;
+            continue;
+          }
+          const Vec3 side = axis.cross(n);
+          const double offset = 0.5 * (g.opening_m + g.finger_thickness_m);
+          const double tip = up.dot(a) - g.finger_below_axis_m + p.clearance_tolerance_m;
+          bool hit = false;
+          for (double sign : {-1.0, 1.0}) {
+            hit = hit || map.MaxOverRect(a + sign * offset * side, side, axis,
+                                         0.5 * g.finger_thickness_m, 0.5 * g.finger_width_m) > tip;
+          }
+          if (hit) {
+            ++sum.collision;
+            continue;
+          }
+        }
+        GraspCandidate cand;
+        cand.tube = static_cast<int>(ti);
+        cand.cylinder = static_cast<int>(k);
+        cand.point = top;
+        cand.approach = -n;
+        cand.axis = axis;
+        cand.height_m = up.dot(top);
+        cand.tube_occlusion = occlusion;
+        const int bc = std::min(nb - 1, static_cast<int>(t / p.bin_length_m));
+        if (free[bc]) {
+          int lo = bc, hi = bc;
+          while (lo > 0 && free[lo - 1]) --lo;
+          while (hi + 1 < nb && free[hi + 1]) ++hi;
+          cand.free_stretch_m = std::min(c.length_m, (hi - lo + 1) * p.bin_length_m);
+        }
+        out.push_back(cand);
+      }
+    }
+  }
+  if (summary) *summary = sum;
+  return out;
+}
+
+GraspPolicy ParseGraspPolicy(const std::string& name, const std::string& where) {
+  if (name == "highest") return GraspPolicy::kHighest;
+  if (name == "least_occluded") return GraspPolicy::kLeastOccluded;
+  if (name == "longest_free_stretch") return GraspPolicy::kLongestFreeStretch;
+  if (name == "random") return GraspPolicy::kRandom;
+  if (name == "oracle") return GraspPolicy::kOracle;
+  std::string known;
+  for (const auto& n : GraspPolicyNames()) known += (known.empty() ? "" : ", ") + n;
+  throw InputError(where + ": unknown policy \"" + name + "\" (known: " + known + ")");
+}
+
+const char* GraspPolicyName(GraspPolicy policy) {
+  switch (policy) {
+    case GraspPolicy::kHighest: return "highest";
+    case GraspPolicy::kLeastOccluded: return "least_occluded";
+    case GraspPolicy::kLongestFreeStretch: return "longest_free_stretch";
+    case GraspPolicy::kRandom: return "random";
+    case GraspPolicy::kOracle: return "oracle";
+  }
+  return "highest";
+}
+
+std::vector<std::string> GraspPolicyNames() {
+  return {"highest", "least_occluded", "longest_free_stretch", "random", "oracle"};
+}
+
+std::vector<int> RankGrasps(const std::vector<GraspCandidate>& c, GraspPolicy policy,
+                            std::uint64_t seed, const std::vector<bool>* oracle_free) {
+  std::vector<int> order(c.size());
+  std::iota(order.begin(), order.end(), 0);
+  auto by_height = [&c](int a, int b) { return c[a].height_m > c[b].height_m; };
+  switch (policy) {
+    case GraspPolicy::kHighest:
+      std::stable_sort(order.begin(), order.end(), by_height);
+      break;
+    case GraspPolicy::kLeastOccluded:
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+        if (c[a].tube_occlusion != c[b].tube_occlusion) return c[a].tube_occlusion < c[b].tube_occlusion;
+        return by_height(a, b);
+      });
+      break;
+    case GraspPolicy::kLongestFreeStretch:
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+        if (c[a].free_stretch_m != c[b].free_stretch_m) return c[a].free_stretch_m > c[b].free_stretch_m;
+        return by_height(a, b);
+      });
+      break;
+    case GraspPolicy::kRandom: {
+      Rng rng(seed);
+      for (int i = static_cast<int>(order.size()) - 1; i > 0; --i) {
+        std::swap(order[i], order[rng.UniformInt(0, i)]);
+      }
+      break;
+    }
+    case GraspPolicy::kOracle: {
+      if (oracle_free == nullptr) throw std::invalid_argument("RankGrasps: oracle needs the truth");
+      for (const auto& g : c) {
+        if (g.tube < 0 || static_cast<std::size_t>(g.tube) >= oracle_free->size()) {
+          throw std::invalid_argument("RankGrasps: oracle truth has no entry for tube " +
+                                      std::to_string(g.tube));
+        }
+      }
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+        const bool fa = (*oracle_free)[c[a].tube], fb = (*oracle_free)[c[b].tube];
+        if (fa != fb) return fa;
+        return by_height(a, b);
+      });
+      break;
+    }
+  }
+  return order;
+}
+
+}  // namespace tangle

@@ -1,0 +1,157 @@
+#include "tangle/perception/grasping.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+#include "tangle/perception/analytic_cloud.h"
+#include "tangle/scenes/error.h"
+
+namespace tangle {
+namespace {
+
+constexpr double kR = 0.0125;
+
+/// Perceived tubes straight from the analytic truth: one exact cylinder per centreline
+/// segment and every pixel labelled with the tube as its points, so the tests see the grasp
+/// logic alone.
+PerceptionResult Perfect(const AnalyticScene& scene, const Cloud& cloud) {
+  PerceptionResult r;
+  for (std::size_t k = 0; k < scene.tubes.size(); ++k) {
+    PerceivedTube t;
+    const auto& nodes = scene.tubes[k].nodes;
+    for (std::size_t i = 0; i + 1 < nodes.size(); ++i) {
+      Cylinder c;
+      c.end0 = nodes[i];
+      c.end1 = nodes[i + 1];
+      c.length_m = (c.end1 - c.end0).norm();
+      c.axis = (c.end1 - c.end0) / c.length_m;
+      c.centre = 0.5 * (c.end0 + c.end1);
+      c.radius_m = scene.tubes[k].radius_m;
+      t.cylinders.push_back(c);
+    }
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      if (cloud.labels[i] == 2 + k && cloud.points[i].allFinite()) t.point_indices.push_back(static_cast<int>(i));
+    }
+    t.length_m = ChainLength(t.cylinders);
+    r.tubes.push_back(t);
+  }
+  return r;
+}
+
+/// Tube 0 lies on the floor along x; tube 1 crosses over its middle along y, resting on it
+/// (axis 3 radii above the floor).
+AnalyticScene Crossing() {
+  AnalyticScene s;
+  s.noise_sigma_m = 0.0003;
+  AnalyticTube a, b;
+  a.nodes = {s.AboveFloor(-0.2, 0.0, kR), s.AboveFloor(0.2, 0.0, kR)};
+  b.nodes = {s.AboveFloor(0.0, -0.15, 3 * kR), s.AboveFloor(0.0, 0.15, 3 * kR)};
+  s.tubes = {a, b};
+  return s;
+}
+
+const Vec3 kUp(0.0, 0.0, -1.0);  // camera looking straight down
+
+TEST(Grasping, CrossingTubes) {
+  const AnalyticScene scene = Crossing();
+  const Cloud cloud = RenderAnalyticCloud(scene);
+  const PerceptionResult perceived = Perfect(scene, cloud);
+  GraspSummary summary;
+  const std::vector<GraspCandidate> c = GraspCandidates(cloud, perceived, kUp, GraspParams{}, &summary);
+  ASSERT_FALSE(c.empty());
+  EXPECT_GT(summary.collision, 0);
+  const GripperParams g;
+  // No two-finger grasp on the lower tube where its fingers would hit the upper one: the
+  // finger's outer face reaches 0.5 opening + thickness to the side; the upper tube covers
+  // |x| <= r, so candidates with |x| < r + width / 2 are blocked or hidden.
+  bool lower_far = false;
+  for (const auto& g0 : c) {
+    EXPECT_NEAR(g0.approach.dot(-kUp), 1.0, 1e-9);
+    if (g0.tube != 0) continue;
+    EXPECT_GE(std::abs(g0.point.x()), kR + 0.5 * g.finger_width_m - 1e-9) << g0.point.transpose();
+    EXPECT_NEAR(g0.height_m, -(scene.floor_depth_m - 2 * kR), 1e-9);
+    EXPECT_GT(g0.tube_occlusion, 0.0);
+    EXPECT_LT(g0.free_stretch_m, 0.2);
+    lower_far = lower_far || std::abs(g0.point.x()) > 0.1;
+  }
+  EXPECT_TRUE(lower_far);
+  // The upper tube is free along its length except where it rests... nothing is above it.
+  int upper = 0;
+  for (const auto& g1 : c) {
+    if (g1.tube != 1) continue;
+    ++upper;
+    EXPECT_EQ(g1.tube_occlusion, 0.0);
+  }
+  EXPECT_GT(upper, 0);
+  // Both informed policies pick the upper tube first.
+  for (GraspPolicy p : {GraspPolicy::kHighest, GraspPolicy::kLeastOccluded}) {
+    EXPECT_EQ(c[RankGrasps(c, p, 1).front()].tube, 1) << GraspPolicyName(p);
+  }
+  // The oracle follows the truth it is given, whatever the geometry says.
+  const std::vector<bool> only_lower_free = {true, false};
+  EXPECT_EQ(c[RankGrasps(c, GraspPolicy::kOracle, 1, &only_lower_free).front()].tube, 0);
+  EXPECT_THROW(RankGrasps(c, GraspPolicy::kOracle, 1), std::invalid_argument);
+}
+
+TEST(Grasping, SideBySideTubesBlockFingersNotSuction) {
+  AnalyticScene s;
+  AnalyticTube a, b;
+  a.nodes = {s.AboveFloor(-0.2, 0.0, kR), s.AboveFloor(0.2, 0.0, kR)};
+  b.nodes = {s.AboveFloor(-0.2, 2 * kR + 0.001, kR), s.AboveFloor(0.2, 2 * kR + 0.001, kR)};
+  s.tubes = {a, b};
+  const Cloud cloud = RenderAnalyticCloud(s);
+  const PerceptionResult perceived = Perfect(s, cloud);
+  EXPECT_TRUE(GraspCandidates(cloud, perceived, kUp, GraspParams{}).empty());
+  GraspParams suction;
+  suction.gripper.kind = GraspKind::kSuction;
+  EXPECT_FALSE(GraspCandidates(cloud, perceived, kUp, suction).empty());
+  // A cup wider than the tube cannot seal on it.
+  suction.gripper.suction_diameter_m = 0.03;
+  GraspSummary summary;
+  EXPECT_TRUE(GraspCandidates(cloud, perceived, kUp, suction, &summary).empty());
+  EXPECT_GT(summary.too_narrow, 0);
+}
+
+TEST(Grasping, SteepTubeIsOutsideTheCone) {
+  AnalyticScene s;
+  AnalyticTube a;
+  // 60 degrees from horizontal: the top normal is 60 degrees off up, outside the 30 degree cone.
+  a.nodes = {s.AboveFloor(-0.05, 0.0, kR), s.AboveFloor(0.05, 0.0, kR + 0.1 * std::sqrt(3.0))};
+  s.tubes = {a};
+  const Cloud cloud = RenderAnalyticCloud(s);
+  GraspSummary summary;
+  EXPECT_TRUE(GraspCandidates(cloud, Perfect(s, cloud), kUp, GraspParams{}, &summary).empty());
+  EXPECT_EQ(summary.outside_cone, summary.samples);
+  EXPECT_GT(summary.samples, 0);
+}
+
+TEST(Grasping, RandomPolicyIsASeededPermutation) {
+  std::vector<GraspCandidate> c(20);
+  for (int i = 0; i < 20; ++i) c[i].height_m = i;
+  const std::vector<int> a = RankGrasps(c, GraspPolicy::kRandom, 5);
+  EXPECT_EQ(a, RankGrasps(c, GraspPolicy::kRandom, 5));
+  EXPECT_NE(a, RankGrasps(c, GraspPolicy::kRandom, 6));
+  EXPECT_EQ(std::set<int>(a.begin(), a.end()).size(), 20u);
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kHighest, 0).front(), 19);
+  c[3].free_stretch_m = 0.3;
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kLongestFreeStretch, 0).front(), 3);
+}
+
+TEST(Grasping, UnknownPolicyNamesItAndBadParamsThrow) {
+  try {
+    ParseGraspPolicy("greedy");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("\"greedy\""), std::string::npos);
+  }
+  for (const auto& name : GraspPolicyNames()) EXPECT_EQ(GraspPolicyName(ParseGraspPolicy(name)), name);
+  GraspParams p;
+  p.gripper.opening_m = -1.0;
+  EXPECT_THROW(p.Validate(), InputError);
+  EXPECT_THROW(GraspCandidates(Cloud{}, PerceptionResult{}, Vec3::Zero(), GraspParams{}), InputError);
+}
+
+}  // namespace
+}  // namespace tangle
