@@ -22,6 +22,7 @@ set(TANGLE_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 add_subdirectory(scenes)
 add_subdirectory(sim)
 add_subdirectory(perception)
+add_subdirectory(picking)
 add_subdirectory(tools)
 
 if(TANGLE_BUILD_TESTS)

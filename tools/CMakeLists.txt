@@ -2,7 +2,7 @@
 # itself with CLI11 in main.cpp.
 file(GLOB TANGLE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tangle/*.cpp)
 add_executable(tangle ${TANGLE_CLI_SOURCES})
-target_link_libraries(tangle PRIVATE tangle::scenes tangle::sim tangle::perception
+target_link_libraries(tangle PRIVATE tangle::scenes tangle::sim tangle::perception tangle::picking
                       CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 target_compile_definitions(tangle PRIVATE TANGLE_VERSION="${PROJECT_VERSION}"
                            TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}")
@@ -19,7 +19,7 @@ if(TANGLE_BUILD_BENCHMARKS)
   foreach(src ${TANGLE_BENCH_SOURCES})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
-    target_link_libraries(${name} PRIVATE tangle::scenes tangle::sim tangle::perception
+    target_link_libraries(${name} PRIVATE tangle::scenes tangle::sim tangle::perception tangle::picking
                           benchmark::benchmark TBB::tbb)
     tangle_target_warnings(${name})
   endforeach()

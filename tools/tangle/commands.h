@@ -16,5 +16,6 @@ void AddSweepCommand(CLI::App& app);
 void AddBenchCommand(CLI::App& app);
 void AddImportLeaoCommand(CLI::App& app);
 void AddReportCommand(CLI::App& app);
+void AddClearCommand(CLI::App& app);
 
 }  // namespace tangle::cli

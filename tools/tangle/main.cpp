@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   tangle::cli::AddBenchCommand(app);
   tangle::cli::AddImportLeaoCommand(app);
   tangle::cli::AddReportCommand(app);
+  tangle::cli::AddClearCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

@@ -1,0 +1,95 @@
+#pragma once
+// Closed-loop bin clearing (issue 17): render the pile -> perceive -> rank grasps -> simulate
+// the pick on the true pile -> remove what was lifted -> let the rest settle -> again, until
+// the bin is empty, the pick budget is spent or too many picks in a row removed nothing.
+// The same spec, seed, policy, pipeline and gripper give the same result (and clear.json
+// bytes) for any thread count; wall times are kept apart (clear_times.json).
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "tangle/perception/grasping.h"
+#include "tangle/scenes/scene_spec.h"
+#include "tangle/sim/picking.h"
+
+namespace tangle {
+
+struct ClearOptions {
+  std::string policy = "highest";     ///< grasping.h GraspPolicyNames()
+  std::string pipeline = "organized"; ///< perception pipeline (a "+bin" suffix: RunInBin)
+  std::string gripper = "two_finger"; ///< two_finger | suction
+  int max_picks = 0;                  ///< 0: three picks per tube
+  int max_failures_in_row = 5;        ///< picks in a row that removed no tube before giving up
+  PickParams pick;
+  GraspParams grasp;                  ///< gripper.kind is set from `gripper`
+
+  /// Throws InputError naming the option and value (unknown policy, pipeline or gripper,
+  /// negative counts, bad pick or grasp parameters).
+  void Validate() const;
+};
+
+/// Stage wall times of one cycle [s]; not repeatable, so never in clear.json.
+struct CycleTimes {
+  double render_s = 0.0;
+  double perceive_s = 0.0;
+  double grasp_s = 0.0;   ///< candidates and ranking
+  double oracle_s = 0.0;  ///< entanglement truth (oracle policy only)
+  double pick_s = 0.0;
+  double settle_s = 0.0;
+  double cycle_s = 0.0;
+};
+
+/// One pick. Tube ids are the ids of the initial pile (truth.json's).
+struct PickRow {
+  int index = 0;
+  int tubes_in_bin = 0;        ///< before the pick
+  int perceived_tubes = 0;
+  int candidates = 0;
+  int rank = 0;                ///< rank of the executed candidate (0: the policy's first)
+  int perceived_tube = -1;     ///< index into this cycle's perceived tubes; -1 without a grasp
+  int expected_id = -1;        ///< the true tube most of that perceived tube's points lie on
+  int target_id = -1;          ///< the true tube under the grasp point; -1 when missed
+  std::string outcome;         ///< success | entangled | dropped | missed | wrong_tube | no_grasp
+  std::vector<int> lifted_ids;
+  std::vector<int> dragged_ids;
+  std::vector<int> fell_out_ids;  ///< left the bin while resettling (removed, not picked)
+  Vec3 grasp_point_world = Vec3::Zero();
+  double peak_vertical_force_n = 0.0;
+  double simulated_s = 0.0;     ///< simulated lift and hold
+  bool target_free_to_lift = false;  ///< oracle only: the truth said the target was free
+  CycleTimes times;
+};
+
+struct ClearResult {
+  std::string spec_name;
+  std::uint64_t seed = 0;
+  std::string policy, pipeline, gripper;
+  int tube_count = 0;
+  std::vector<PickRow> rows;
+  int picks = 0;
+  int successful_picks = 0;
+  int tubes_removed = 0;        ///< lifted out (fell-out tubes are not counted)
+  int entangled_picks = 0;
+  int dropped_picks = 0;
+  int missed_grasps = 0;        ///< missed + wrong_tube + no_grasp
+  int tubes_left = 0;
+  bool cleared = false;         ///< no tube left in the bin
+  std::string stop_reason;      ///< cleared | max_picks | failures_in_row
+  double settle_initial_s = 0.0;  ///< wall time of the first drop (clear_times.json)
+  double total_s = 0.0;           ///< wall time of the whole clearing
+};
+
+/// Runs the loop on the pile `spec` generates (tubes and settling as GenerateScene does, the
+/// sensor of the spec). `progress` (may be empty) is called after every pick.
+ClearResult RunClearing(const SceneSpec& spec, const ClearOptions& options,
+                        const std::function<void(const PickRow&)>& progress = {});
+
+/// clear.json: options, one row per pick, summary. Deterministic (no wall times).
+std::string ClearResultToJson(const ClearResult& result);
+/// clear_times.json: per-pick stage wall times and the median cycle time.
+std::string ClearTimesToJson(const ClearResult& result);
+/// Median of the rows' cycle_s (0 without rows).
+double MedianCycleSeconds(const ClearResult& result);
+
+}  // namespace tangle

@@ -1,0 +1,105 @@
+// `tangle clear SPEC -o DIR`: closed-loop bin clearing (issue 17). The loop lives in the
+// picking library (tangle/picking/clearing.h); this file parses flags and prints.
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "cli_util.h"
+#include "commands.h"
+#include "tangle/picking/clearing.h"
+#include "tangle/scenes/error.h"
+#include "tangle/scenes/io.h"
+
+namespace tangle::cli {
+
+namespace {
+
+std::string IdList(const std::vector<int>& ids) {
+  std::string s;
+  for (int id : ids) s += (s.empty() ? "" : ",") + std::to_string(id);
+  return s.empty() ? "-" : s;
+}
+
+}  // namespace
+
+void AddClearCommand(CLI::App& app) {
+  struct Options {
+    std::string spec = kDefaultSpec;
+    std::string out;
+    std::string seed;
+    int threads = 0;
+    ClearOptions clear;
+  };
+  auto opt = std::make_shared<Options>();
+  auto* cmd = app.add_subcommand(
+      "clear", "Clear a bin in closed loop: render, perceive, grasp, pick, resettle, repeat");
+  cmd->add_option("spec", opt->spec, "scene spec file or built-in name (default: paper_bin_10)");
+  cmd->add_option("-o,--out", opt->out, "folder for clear.json and clear_times.json")->required();
+  cmd->add_option("--policy", opt->clear.policy,
+                  "grasp ranking: highest, least_occluded, longest_free_stretch, random, oracle "
+                  "(default: highest)");
+  cmd->add_option("--pipeline", opt->clear.pipeline, "perception pipeline (default: organized)");
+  cmd->add_option("--gripper", opt->clear.gripper, "two_finger or suction (default: two_finger)");
+  cmd->add_option("--max-picks", opt->clear.max_picks, "pick budget (default: 3 per tube)");
+  cmd->add_option("--seed", opt->seed, "override the spec's seed");
+  cmd->add_option("-j,--threads", opt->threads, "worker threads (default: all cores)");
+  cmd->callback([opt] {
+    const std::filesystem::path spec_path = ResolveSpecPath(opt->spec);
+    SceneSpec spec = ReadSceneSpec(spec_path);
+    ApplyAndValidate(&spec, spec_path, opt->seed, "");
+    opt->clear.Validate();
+    if (opt->threads < 0) {
+      throw InputError("--threads: must be >= 0, got " + std::to_string(opt->threads));
+    }
+    const std::filesystem::path out = opt->out;
+    std::error_code ec;
+    if (std::filesystem::exists(out, ec) && !std::filesystem::is_directory(out, ec)) {
+      throw InputError("-o " + out.string() + ": exists and is not a folder");
+    }
+    const std::filesystem::path parent = std::filesystem::absolute(out).parent_path();
+    if (!std::filesystem::is_directory(parent, ec)) {
+      throw InputError("-o " + out.string() + ": parent folder " + parent.string() +
+                       " does not exist");
+    }
+    const int threads = opt->threads > 0 ? opt->threads
+                                         : static_cast<int>(tbb::this_task_arena::max_concurrency());
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism,
+                              static_cast<std::size_t>(threads));
+    const bool terminal = ::isatty(STDERR_FILENO) != 0;
+    std::printf("tangle clear: %s (seed %llu), %d tubes, policy %s, pipeline %s, gripper %s\n",
+                spec.name.c_str(), static_cast<unsigned long long>(spec.seed), spec.tubes.count,
+                opt->clear.policy.c_str(), opt->clear.pipeline.c_str(), opt->clear.gripper.c_str());
+    std::fflush(stdout);
+    const ClearResult r = RunClearing(spec, opt->clear, [terminal](const PickRow& row) {
+      if (terminal) {
+        std::fprintf(stderr, "\rpick %d: %-10s (%d tubes in the bin)   ", row.index,
+                     row.outcome.c_str(), row.tubes_in_bin);
+      }
+    });
+    if (terminal) std::fprintf(stderr, "\r%60s\r", "");
+    std::filesystem::create_directories(out, ec);
+    if (ec) throw InputError("-o " + out.string() + ": cannot create the folder: " + ec.message());
+    WriteFileAtomic(out / "clear.json", ClearResultToJson(r));
+    WriteFileAtomic(out / "clear_times.json", ClearTimesToJson(r));
+
+    std::printf("\n  pick  in bin  perceived  outcome     target  lifted        force [N]  cycle [s]\n");
+    for (const PickRow& row : r.rows) {
+      std::printf("  %4d  %6d  %9d  %-10s  %6d  %-12s  %9.2f  %9.3f\n", row.index,
+                  row.tubes_in_bin, row.perceived_tubes, row.outcome.c_str(), row.target_id,
+                  IdList(row.lifted_ids).c_str(), row.peak_vertical_force_n, row.times.cycle_s);
+    }
+    std::printf("\n  picks %d, successful %d, tubes removed %d of %d, entangled %d, dropped %d, "
+                "missed %d; %s (%s)\n",
+                r.picks, r.successful_picks, r.tubes_removed, r.tube_count, r.entangled_picks,
+                r.dropped_picks, r.missed_grasps, r.cleared ? "cleared" : "not cleared",
+                r.stop_reason.c_str());
+    std::printf("  time: median cycle %.3f s, whole clearing %.2f s (initial drop %.2f s)\n",
+                MedianCycleSeconds(r), r.total_s, r.settle_initial_s);
+    std::printf("files in %s/: clear.json clear_times.json\n", out.string().c_str());
+  });
+}
+
+}  // namespace tangle::cli
