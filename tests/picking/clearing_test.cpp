@@ -1,0 +1,110 @@
+#include "tangle/picking/clearing.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "../cli/cli_util.h"
+#include "../scenes/test_util.h"
+#include "tangle/scenes/error.h"
+#include "tangle/scenes/io.h"
+
+namespace tangle {
+namespace {
+
+SceneSpec Spec(const std::string& name) {
+  return ReadSceneSpec(std::filesystem::path(TANGLE_SOURCE_DIR) / "scenes/specs" / (name + ".json"));
+}
+
+/// Bookkeeping that holds for any policy: every tube is removed once at most, the counts add
+/// up, and the outcomes agree with what was lifted.
+void ExpectConsistent(const ClearResult& r) {
+  std::set<int> gone;
+  int fell = 0;
+  for (const PickRow& row : r.rows) {
+    for (int id : row.lifted_ids) EXPECT_TRUE(gone.insert(id).second) << "tube " << id << " lifted twice";
+    for (int id : row.fell_out_ids) {
+      EXPECT_TRUE(gone.insert(id).second) << "tube " << id;
+      ++fell;
+    }
+    if (row.outcome == "success") {
+      EXPECT_EQ(row.lifted_ids, std::vector<int>{row.target_id});
+      EXPECT_TRUE(row.dragged_ids.empty());
+    }
+    if (row.outcome == "entangled") {
+      EXPECT_FALSE(row.lifted_ids.empty() && row.dragged_ids.empty());
+    }
+    if (row.outcome == "missed" || row.outcome == "no_grasp") {
+      EXPECT_TRUE(row.lifted_ids.empty());
+    }
+  }
+  EXPECT_EQ(static_cast<int>(r.rows.size()), r.picks);
+  EXPECT_EQ(r.tubes_removed + r.tubes_left + fell, r.tube_count);
+  EXPECT_EQ(r.cleared, r.tubes_left == 0);
+  EXPECT_LE(r.successful_picks + r.entangled_picks + r.dropped_picks + r.missed_grasps, r.picks);
+}
+
+TEST(Clearing, OracleOnThreeTubes) {
+  ClearOptions o;
+  o.policy = "oracle";
+  o.max_picks = 6;
+  const ClearResult r = RunClearing(Spec("paper_bin_3"), o);
+  ExpectConsistent(r);
+  ASSERT_FALSE(r.rows.empty());
+  EXPECT_GT(r.tubes_removed, 0);
+  EXPECT_LE(r.picks, 6);
+  const auto j = nlohmann::json::parse(ClearResultToJson(r));
+  EXPECT_EQ(j["summary"]["picks"], r.picks);
+  EXPECT_TRUE(j["picks"][0].contains("target_free_to_lift"));
+}
+
+TEST(Clearing, BadOptionsNameThemselves) {
+  ClearOptions o;
+  o.policy = "greedy";
+  EXPECT_THROW(o.Validate(), InputError);
+  o = ClearOptions{};
+  o.gripper = "vacuum";
+  EXPECT_THROW(o.Validate(), InputError);
+  o = ClearOptions{};
+  o.pipeline = "magic";
+  EXPECT_THROW(o.Validate(), InputError);
+  o = ClearOptions{};
+  o.max_picks = -1;
+  EXPECT_THROW(o.Validate(), InputError);
+}
+
+TEST(ClearingCli, SameBytesForOneAndTwoThreads) {
+  test::TempDir dir;
+  const std::string base = "clear paper_bin_5 --policy random --max-picks 3 -o ";
+  const auto a = test::RunCli(base + "'" + (dir / "t1").string() + "' --threads 1", dir.path());
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  const auto b = test::RunCli(base + "'" + (dir / "t2").string() + "' --threads 2", dir.path());
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const std::string ja = test::Slurp(dir / "t1" / "clear.json");
+  ASSERT_FALSE(ja.empty());
+  EXPECT_EQ(ja, test::Slurp(dir / "t2" / "clear.json"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "t1" / "clear_times.json"));
+  EXPECT_NE(a.out.find("picks 3"), std::string::npos) << a.out;
+}
+
+TEST(ClearingCli, UnknownPolicyOrGripperExitsTwoNamingIt) {
+  test::TempDir dir;
+  struct Case {
+    std::string flags, named;
+  };
+  for (const Case& c : {Case{"--policy greedy", "\"greedy\""}, Case{"--gripper vacuum", "\"vacuum\""},
+                        Case{"--pipeline magic", "magic"}, Case{"--max-picks -2", "--max-picks"}}) {
+    const auto r = test::RunCli("clear paper_bin_1 -o '" + (dir / "out").string() + "' " + c.flags,
+                                dir.path());
+    EXPECT_EQ(r.exit_code, 2) << c.flags;
+    EXPECT_NE(r.err.find(c.named), std::string::npos) << r.err;
+    EXPECT_EQ(test::LineCount(r.err), 1) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "out")) << c.flags;
+  }
+}
+
+}  // namespace
+}  // namespace tangle
