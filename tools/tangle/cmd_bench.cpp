@@ -577,7 +577,16 @@ void AddBenchCommand(CLI::App& app) {
                   "docs/external_pipelines.md)");
   cmd->add_option("--cmd-timeout", o->cmd_timeout_s,
                   "seconds before an external program is killed (default 300)");
-  cmd->callback([o, cmd] {
+  auto clear = std::make_shared<ClearBenchFlags>();
+  cmd->add_flag("--clear", clear->enabled, "compare bin-clearing policies instead (docs/picking.md)");
+  cmd->add_option("--policies", clear->policies, "with --clear: comma-separated grasp policies");
+  cmd->add_option("--clear-specs", clear->specs, "with --clear: comma-separated specs");
+  cmd->callback([o, cmd, clear] {
+    if (clear->enabled) {
+      RunClearBenchCommand(*clear, cmd->count("--pipelines") ? o->pipelines : "organized",
+                           cmd->count("--scenes") ? o->scenes : 10, o->seed, o->out);
+      return;
+    }
     // With only external programs named, do not also run the default built-in pipeline.
     if (cmd->count("--pipelines") == 0 && !o->pipeline_cmds.empty()) o->pipelines.clear();
     RunBench(*o);

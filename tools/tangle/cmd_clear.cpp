@@ -9,6 +9,7 @@
 
 #include "cli_util.h"
 #include "commands.h"
+#include "tangle/picking/clear_bench.h"
 #include "tangle/picking/clearing.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
@@ -23,7 +24,53 @@ std::string IdList(const std::vector<int>& ids) {
   return s.empty() ? "-" : s;
 }
 
+std::vector<std::string> SplitCommas(const std::string& text) {
+  std::vector<std::string> parts;
+  std::string cur;
+  for (char c : text + ",") {
+    if (c == ',') {
+      if (!cur.empty()) parts.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  return parts;
+}
+
 }  // namespace
+
+void RunClearBenchCommand(const ClearBenchFlags& flags, const std::string& pipelines, int seeds,
+                          std::uint64_t base_seed, const std::string& out) {
+  ClearBenchOptions o;
+  o.policies = SplitCommas(flags.policies);
+  o.pipelines = SplitCommas(pipelines);
+  o.seeds = seeds;
+  o.base_seed = base_seed;
+  if (seeds < 1) throw InputError("--scenes: must be >= 1, got " + std::to_string(seeds));
+  if (o.policies.empty()) throw InputError("--policies: no policy given");
+  if (o.pipelines.empty()) throw InputError("--pipelines: no pipeline given");
+  for (const auto& name : SplitCommas(flags.specs)) {
+    const std::filesystem::path path = ResolveSpecPath(name);
+    SceneSpec spec = ReadSceneSpec(path);
+    ApplyAndValidate(&spec, path, "", "");
+    o.specs.push_back(spec);
+  }
+  if (o.specs.empty()) throw InputError("--clear-specs: no spec given");
+  for (const auto& p : o.policies) ParseGraspPolicy(p, "--policies");
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) throw InputError("-o " + out + ": cannot create the folder: " + ec.message());
+  const bool terminal = ::isatty(STDERR_FILENO) != 0;
+  const auto rows = RunClearBench(o, [terminal](int done, int total) {
+    if (terminal) std::fprintf(stderr, "\rclearings %d / %d", done, total);
+  });
+  if (terminal) std::fprintf(stderr, "\n");
+  const std::string md = ClearBenchMarkdown(rows);
+  WriteFileAtomic(std::filesystem::path(out) / "clear_bench.csv", ClearBenchCsv(rows));
+  WriteFileAtomic(std::filesystem::path(out) / "clear_bench.md", md);
+  std::printf("%s\nwrote %s/clear_bench.md and clear_bench.csv\n", md.c_str(), out.c_str());
+}
 
 void AddClearCommand(CLI::App& app) {
   struct Options {

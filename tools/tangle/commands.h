@@ -18,4 +18,13 @@ void AddImportLeaoCommand(CLI::App& app);
 void AddReportCommand(CLI::App& app);
 void AddClearCommand(CLI::App& app);
 
+/// `tangle bench --clear` (cmd_clear.cpp): policy comparison over seeded bins.
+struct ClearBenchFlags {
+  bool enabled = false;
+  std::string policies = "highest,least_occluded,longest_free_stretch,random,oracle";
+  std::string specs = "paper_bin_10,full_bin_30";
+};
+void RunClearBenchCommand(const ClearBenchFlags& flags, const std::string& pipelines, int seeds,
+                          std::uint64_t base_seed, const std::string& out);
+
 }  // namespace tangle::cli

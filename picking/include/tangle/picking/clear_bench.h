@@ -1,0 +1,47 @@
+#pragma once
+// Policy comparison for bin clearing (issue 17, `tangle bench --clear`): every policy and
+// pipeline clears the same seeded piles; rows pool the picks of all seeds of a spec.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "tangle/picking/clearing.h"
+#include "tangle/scenes/scene_spec.h"
+
+namespace tangle {
+
+struct ClearBenchOptions {
+  std::vector<SceneSpec> specs;         ///< each run with seeds base_seed .. base_seed + seeds - 1
+  int seeds = 10;
+  std::uint64_t base_seed = 1;
+  std::vector<std::string> policies = {"highest", "oracle"};
+  std::vector<std::string> pipelines = {"organized"};
+  std::string gripper = "two_finger";
+};
+
+struct ClearBenchRow {
+  std::string spec, policy, pipeline;
+  int bins = 0;             ///< seeds
+  int tubes = 0;            ///< over all bins
+  int picks = 0;
+  int successful_picks = 0;
+  int entangled_picks = 0;
+  int tubes_removed = 0;
+  int cleared_bins = 0;
+  double success_rate = 0.0;            ///< successful / picks
+  double picks_per_removed_tube = 0.0;
+  double entangled_rate = 0.0;          ///< entangled / picks
+  double clearance = 0.0;               ///< removed / tubes
+  double median_cycle_s = 0.0;          ///< wall, over all picks
+  double median_clearing_s = 0.0;       ///< wall, over bins
+};
+
+/// Runs every (spec, policy, pipeline, seed) clearing, bins in parallel (TBB); the counts do
+/// not depend on the thread count. `progress(done, total)` may be empty.
+std::vector<ClearBenchRow> RunClearBench(const ClearBenchOptions& options,
+                                         const std::function<void(int, int)>& progress = {});
+std::string ClearBenchCsv(const std::vector<ClearBenchRow>& rows);
+std::string ClearBenchMarkdown(const std::vector<ClearBenchRow>& rows);
+
+}  // namespace tangle

@@ -1,0 +1,140 @@
+// Policy comparison for bin clearing (clear_bench.h).
+#include "tangle/picking/clear_bench.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <mutex>
+#include <sstream>
+
+namespace tangle {
+namespace {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
+std::string Fixed(double v, int digits) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+}  // namespace
+
+std::vector<ClearBenchRow> RunClearBench(const ClearBenchOptions& o,
+                                         const std::function<void(int, int)>& progress) {
+  struct Job {
+    std::size_t spec, policy, pipeline;
+    int seed;
+  };
+  std::vector<Job> jobs;
+  for (std::size_t s = 0; s < o.specs.size(); ++s) {
+    for (std::size_t po = 0; po < o.policies.size(); ++po) {
+      for (std::size_t pi = 0; pi < o.pipelines.size(); ++pi) {
+        for (int k = 0; k < o.seeds; ++k) jobs.push_back({s, po, pi, k});
+      }
+    }
+  }
+  for (const auto& policy : o.policies) {
+    ClearOptions c;
+    c.policy = policy;
+    c.gripper = o.gripper;
+    c.Validate();
+  }
+  for (const auto& pipeline : o.pipelines) {
+    ClearOptions c;
+    c.pipeline = pipeline;
+    c.Validate();
+  }
+  std::vector<ClearResult> results(jobs.size());
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  tbb::parallel_for(std::size_t{0}, jobs.size(), [&](std::size_t j) {
+    const Job& job = jobs[j];
+    SceneSpec spec = o.specs[job.spec];
+    spec.seed = o.base_seed + static_cast<std::uint64_t>(job.seed);
+    ClearOptions c;
+    c.policy = o.policies[job.policy];
+    c.pipeline = o.pipelines[job.pipeline];
+    c.gripper = o.gripper;
+    results[j] = RunClearing(spec, c);
+    const int d = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      progress(d, static_cast<int>(jobs.size()));
+    }
+  });
+  std::vector<ClearBenchRow> rows;
+  for (std::size_t s = 0; s < o.specs.size(); ++s) {
+    for (std::size_t po = 0; po < o.policies.size(); ++po) {
+      for (std::size_t pi = 0; pi < o.pipelines.size(); ++pi) {
+        ClearBenchRow row;
+        row.spec = o.specs[s].name;
+        row.policy = o.policies[po];
+        row.pipeline = o.pipelines[pi];
+        std::vector<double> cycles, clearings;
+        for (std::size_t j = 0; j < jobs.size(); ++j) {
+          if (jobs[j].spec != s || jobs[j].policy != po || jobs[j].pipeline != pi) continue;
+          const ClearResult& r = results[j];
+          ++row.bins;
+          row.tubes += r.tube_count;
+          row.picks += r.picks;
+          row.successful_picks += r.successful_picks;
+          row.entangled_picks += r.entangled_picks;
+          row.tubes_removed += r.tubes_removed;
+          row.cleared_bins += r.cleared;
+          for (const auto& p : r.rows) cycles.push_back(p.times.cycle_s);
+          clearings.push_back(r.total_s);
+        }
+        row.success_rate = row.picks > 0 ? static_cast<double>(row.successful_picks) / row.picks : 0.0;
+        row.entangled_rate = row.picks > 0 ? static_cast<double>(row.entangled_picks) / row.picks : 0.0;
+        row.picks_per_removed_tube =
+            row.tubes_removed > 0 ? static_cast<double>(row.picks) / row.tubes_removed : 0.0;
+        row.clearance = row.tubes > 0 ? static_cast<double>(row.tubes_removed) / row.tubes : 0.0;
+        row.median_cycle_s = Median(cycles);
+        row.median_clearing_s = Median(clearings);
+        rows.push_back(row);
+      }
+    }
+  }
+  return rows;
+}
+
+std::string ClearBenchCsv(const std::vector<ClearBenchRow>& rows) {
+  std::ostringstream s;
+  s << "spec,policy,pipeline,bins,tubes,picks,successful_picks,entangled_picks,tubes_removed,"
+       "cleared_bins,success_rate,picks_per_removed_tube,entangled_rate,clearance,"
+       "median_cycle_s,median_clearing_s\n";
+  for (const auto& r : rows) {
+    s << r.spec << "," << r.policy << "," << r.pipeline << "," << r.bins << "," << r.tubes << ","
+      << r.picks << "," << r.successful_picks << "," << r.entangled_picks << ","
+      << r.tubes_removed << "," << r.cleared_bins << "," << Fixed(r.success_rate, 4) << ","
+      << Fixed(r.picks_per_removed_tube, 4) << "," << Fixed(r.entangled_rate, 4) << ","
+      << Fixed(r.clearance, 4) << "," << Fixed(r.median_cycle_s, 4) << ","
+      << Fixed(r.median_clearing_s, 3) << "\n";
+  }
+  return s.str();
+}
+
+std::string ClearBenchMarkdown(const std::vector<ClearBenchRow>& rows) {
+  std::ostringstream s;
+  s << "| spec | policy | pipeline | bins | picks | success rate | picks per removed tube | "
+       "entangled-pick rate | clearance | bins cleared | median cycle (s) | median clearing (s) |\n"
+       "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto& r : rows) {
+    s << "| " << r.spec << " | " << r.policy << " | " << r.pipeline << " | " << r.bins << " | "
+      << r.picks << " | " << Fixed(r.success_rate, 3) << " | " << Fixed(r.picks_per_removed_tube, 2)
+      << " | " << Fixed(r.entangled_rate, 3) << " | " << Fixed(r.clearance, 3) << " | "
+      << r.cleared_bins << "/" << r.bins << " | " << Fixed(r.median_cycle_s, 3) << " | "
+      << Fixed(r.median_clearing_s, 2) << " |\n";
+  }
+  return s.str();
+}
+
+}  // namespace tangle
