@@ -332,6 +332,81 @@ SensorSpec LoadSensorPreset(const std::string& name_or_path) {
 
 // ---- Ground truth ----
 
+namespace {
+
+// The entanglement sub-object (issue 17): optional, so older truth.json files stay readable.
+Json EntanglementToJson(const EntanglementTruth& e) {
+  Json pairs = Json::array();
+  for (const auto& p : e.pairs) {
+    pairs.push_back({{"a", p.a}, {"b", p.b}, {"touching", p.touching},
+                     {"on_top", p.on_top_of}, {"interlocked", p.interlocked}});
+  }
+  Json tubes = Json::array();
+  for (std::size_t i = 0; i < e.free_to_lift.size(); ++i) {
+    tubes.push_back({{"id", i}, {"free_to_lift", static_cast<bool>(e.free_to_lift[i])},
+                     {"moved_by_lift", i < e.moved_by_lift.size() ? e.moved_by_lift[i] : std::vector<int>{}}});
+  }
+  return Json{{"pairs", pairs}, {"tubes", tubes}};
+}
+
+EntanglementTruth EntanglementFromJson(const Json& j, const std::string& source, std::size_t n) {
+  ObjectReader r(j, source, "/entanglement");
+  EntanglementTruth e;
+  auto id_in_range = [&](const Json& v, const std::string& ptr, bool allow_none) {
+    if (!v.is_number_integer()) detail::FailAt(source, ptr, "expected a tube id");
+    const long long id = v.get<long long>();
+    if ((allow_none && id == -1) || (id >= 0 && static_cast<std::size_t>(id) < n)) {
+      return static_cast<int>(id);
+    }
+    detail::FailAt(source, ptr, "tube id " + std::to_string(id) + " is not in [0, " +
+                                    std::to_string(n) + ")");
+  };
+  if (const Json* pairs = r.Raw("pairs")) {
+    if (!pairs->is_array()) r.Fail("pairs", "an array", *pairs);
+    for (std::size_t k = 0; k < pairs->size(); ++k) {
+      const std::string ptr = "/entanglement/pairs/" + std::to_string(k);
+      ObjectReader pr((*pairs)[k], source, ptr);
+      TubePairTruth p;
+      pr.Require("a");
+      pr.Require("b");
+      p.a = id_in_range(*pr.Raw("a"), ptr + "/a", false);
+      p.b = id_in_range(*pr.Raw("b"), ptr + "/b", false);
+      pr.Get("touching", p.touching);
+      pr.Get("interlocked", p.interlocked);
+      if (const Json* top = pr.Raw("on_top")) p.on_top_of = id_in_range(*top, ptr + "/on_top", true);
+      pr.Finish();
+      e.pairs.push_back(p);
+    }
+  }
+  if (const Json* tubes = r.Raw("tubes")) {
+    if (!tubes->is_array() || tubes->size() != n) {
+      detail::FailAt(source, "/entanglement/tubes",
+                     "expected an array of " + std::to_string(n) + " tubes");
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::string ptr = "/entanglement/tubes/" + std::to_string(i);
+      ObjectReader tr((*tubes)[i], source, ptr);
+      tr.Raw("id");
+      bool free = false;
+      tr.Get("free_to_lift", free);
+      e.free_to_lift.push_back(free);
+      std::vector<int> moved;
+      if (const Json* m = tr.Raw("moved_by_lift")) {
+        if (!m->is_array()) tr.Fail("moved_by_lift", "an array of tube ids", *m);
+        for (std::size_t k = 0; k < m->size(); ++k) {
+          moved.push_back(id_in_range((*m)[k], ptr + "/moved_by_lift/" + std::to_string(k), false));
+        }
+      }
+      e.moved_by_lift.push_back(moved);
+      tr.Finish();
+    }
+  }
+  r.Finish();
+  return e;
+}
+
+}  // namespace
+
 std::string GroundTruthToJsonText(const GroundTruth& truth) {
   Json j;
   j["format_version"] = GroundTruth::kFormatVersion;
@@ -380,6 +455,7 @@ std::string GroundTruthToJsonText(const GroundTruth& truth) {
     tubes.push_back(jt);
   }
   j["tubes"] = tubes;
+  if (truth.entanglement) j["entanglement"] = EntanglementToJson(*truth.entanglement);
   return j.dump(2) + "\n";
 }
 
@@ -447,6 +523,9 @@ GroundTruth GroundTruthFromJsonText(const std::string& text, const std::string& 
     }
     tr.Finish();
     truth.tubes.push_back(std::move(t));
+  }
+  if (const Json* e = r.Raw("entanglement")) {
+    truth.entanglement = EntanglementFromJson(*e, source_name, truth.tubes.size());
   }
   r.Finish();
   truth.bin.Validate(source_name + ": /bin");

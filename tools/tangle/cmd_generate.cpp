@@ -9,6 +9,7 @@
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/scenes/random.h"
+#include "tangle/sim/picking.h"
 #include "tangle/sim/scene_generator.h"
 
 namespace tangle::cli {
@@ -43,6 +44,7 @@ void AddGenerateCommand(CLI::App& app) {
     std::string out;
     std::string seed;
     std::string sensor;
+    bool entanglement = false;
   };
   auto opt = std::make_shared<Options>();
   auto* cmd = app.add_subcommand(
@@ -52,11 +54,16 @@ void AddGenerateCommand(CLI::App& app) {
   cmd->add_option("-o,--out", opt->out, "output scene folder")->required();
   cmd->add_option("--seed", opt->seed, "override the spec's seed");
   cmd->add_option("--sensor", opt->sensor, "override the spec's sensor preset (name or file)");
+  cmd->add_flag("--entanglement", opt->entanglement,
+                "add the entanglement truth (a lift test per tube) to truth.json");
   cmd->callback([opt] {
     const std::filesystem::path spec_path = ResolveSpecPath(opt->spec);
     SceneSpec spec = ReadSceneSpec(spec_path);
     ApplyAndValidate(&spec, spec_path, opt->seed, opt->sensor);
     GeneratedScene scene = GenerateScene(spec, spec_path.parent_path());
+    if (opt->entanglement) {
+      scene.truth.entanglement = ComputeEntanglement(scene.truth.tubes, scene.truth.bin, spec.physics);
+    }
     const auto t = std::chrono::steady_clock::now();
     WriteSceneFolder(opt->out, scene);
     scene.times.write_s =
