@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <set>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "support/analytic_cloud.h"
 #include "tangle/scenes/error.h"
 
 namespace tangle {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "tangle/picking/clearing.h"
+#include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/io.h"
 
 namespace {
@@ -39,7 +40,7 @@ int main(int argc, char** argv) {
   if (argc > 2) options.policy = argv[2];
   const std::string spec_name = argc > 3 ? argv[3] : "paper_bin_10";
   const tangle::SceneSpec base = tangle::ReadSceneSpec(
-      std::filesystem::path(TANGLE_SOURCE_DIR) / "scenes/specs" / (spec_name + ".json"));
+      tangle::DataDir() / "specs" / (spec_name + ".json"));
   std::printf("clear %s, policy %s, pipeline %s, %d seeds (times in s)\n", spec_name.c_str(),
               options.policy.c_str(), options.pipeline.c_str(), seeds);
   std::printf("%5s %6s %7s %9s %9s %8s %8s %8s %8s %8s %8s %9s %9s\n", "seed", "picks", "removed",
