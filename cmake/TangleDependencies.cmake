@@ -6,6 +6,9 @@ find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(PNG REQUIRED)
+# libdeflate (Debian libdeflate-dev) encodes the scene PNGs; it ships a pkg-config file only.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 find_package(embree 3 REQUIRED)
 
 # Bullet: module mode (the CONFIG files give relative paths on Debian).

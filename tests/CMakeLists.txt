@@ -18,7 +18,7 @@ function(tangle_add_test_suite name folder)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder})
 endfunction()
 
-tangle_add_test_suite(tangle_scenes_tests scenes tangle::scenes)
+tangle_add_test_suite(tangle_scenes_tests scenes tangle::scenes tangle::pcl)
 tangle_add_test_suite(tangle_sim_tests sim tangle::sim)
 tangle_add_test_suite(tangle_perception_tests perception tangle::perception tangle::pcl)
 tangle_add_test_suite(tangle_cli_tests cli tangle::scenes tangle::pcl)

@@ -21,6 +21,7 @@ if(TANGLE_BUILD_BENCHMARKS)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE tangle::scenes tangle::sim tangle::perception
                           benchmark::benchmark TBB::tbb)
+    target_compile_definitions(${name} PRIVATE TANGLE_SOURCE_DIR="${TANGLE_SOURCE_DIR}")
     tangle_target_warnings(${name})
   endforeach()
 endif()

@@ -24,7 +24,7 @@ packages=(
   slurm-wlm munge
   build-essential cmake pkg-config
   libpcl-dev libembree-dev libbullet-dev libeigen3-dev libtinygltf-dev nlohmann-json3-dev
-  libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
+  libtbb-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libpng-dev libdeflate-dev
   gnuplot-nox libjs-three chromium
   clang-15 libfuzzer-15-dev
   python3-dev python3-pybind11 python3-numpy python3-pytest python3-jsonschema

@@ -1,6 +1,7 @@
 // Point cloud files. PLY is read and written here (the reader must name the byte offset and
 // element where a file is wrong, and reject truncated data or a lying vertex count, which
-// PCL's PLY reader reports only as a console message); PCD goes through PCL's io.
+// PCL's PLY reader reports only as a console message); PCD is read through PCL's io and
+// written here in PCL's binary layout.
 #include <pcl/console/print.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/point_types.h>
@@ -706,13 +707,6 @@ Cloud ReadPcd(const fs::path& path) {
   return cloud;
 }
 
-fs::path TempPathFor(const fs::path& path) {
-  static std::atomic<unsigned> counter{0};
-  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
-  return dir / ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()) + "." +
-                std::to_string(counter++) + path.extension().string());
-}
-
 }  // namespace
 
 Units ParseUnits(const std::string& text, const std::string& flag) {
@@ -765,92 +759,108 @@ Cloud ReadCloud(const fs::path& path, const CloudReadOptions& options) {
   return cloud;
 }
 
-void WritePly(const fs::path& path, const Cloud& cloud) {
+CloudView ViewOf(const Cloud& cloud) {
+  CloudView view;
+  view.points = cloud.points.data();
+  view.labels = cloud.HasLabels() ? cloud.labels.data() : nullptr;
+  view.size = cloud.size();
+  view.width = cloud.width;
+  view.height = cloud.height;
+  return view;
+}
+
+CloudView ViewOf(const Capture& capture) {
+  CloudView view;
+  view.points = capture.points.data();
+  view.labels = capture.labels.empty() ? nullptr : capture.labels.data();
+  view.size = capture.points.size();
+  view.width = capture.width;
+  view.height = capture.height;
+  return view;
+}
+
+void WritePly(const fs::path& path, const Cloud& cloud) { WritePly(path, ViewOf(cloud)); }
+void WritePcd(const fs::path& path, const Cloud& cloud) { WritePcd(path, ViewOf(cloud)); }
+
+void WritePly(const fs::path& path, const CloudView& cloud) {
+  if (!HostIsLittleEndian()) throw std::runtime_error("WritePly: big-endian hosts unsupported");
   const bool organized = cloud.IsOrganized();
   const bool labelled = cloud.HasLabels();
-  std::vector<std::uint32_t> keep;
-  keep.reserve(cloud.size());
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (cloud.points[i].allFinite()) keep.push_back(static_cast<std::uint32_t>(i));
-  }
+  std::size_t finite = 0;
+  for (std::size_t i = 0; i < cloud.size; ++i) finite += cloud.points[i].allFinite() ? 1 : 0;
   std::ostringstream header;
   header << "ply\nformat binary_little_endian 1.0\ncomment tangle cloud, unit m, camera frame\n";
   if (organized) header << "comment organized " << cloud.width << " " << cloud.height << "\n";
-  header << "element vertex " << keep.size() << "\n"
+  header << "element vertex " << finite << "\n"
          << "property float x\nproperty float y\nproperty float z\n";
   // Spellings every reader we checked keeps (Open3D's tensor reader drops ushort and uint;
   // PCL, pcl_ply2pcd and tangle read these too; docs/file_formats.md).
   if (labelled) header << "property uint16 label\n";
   if (organized) header << "property int pixel\n";
   header << "end_header\n";
+  AtomicFileWriter file(path);
   const std::string h = header.str();
+  file.Append(h.data(), h.size());
   const std::size_t stride = 12 + (labelled ? 2 : 0) + (organized ? 4 : 0);
-  std::string bytes(h.size() + keep.size() * stride, '\0');
-  std::memcpy(bytes.data(), h.data(), h.size());
-  char* out = bytes.data() + h.size();
-  if (!HostIsLittleEndian()) throw std::runtime_error("WritePly: big-endian hosts unsupported");
-  for (std::uint32_t i : keep) {
-    std::memcpy(out, cloud.points[i].data(), 12);
-    out += 12;
-    if (labelled) {
-      std::memcpy(out, &cloud.labels[i], 2);
-      out += 2;
+  constexpr std::size_t kChunkPoints = 16384;  // 0.3 MB of records per buffer reservation
+  for (std::size_t begin = 0; begin < cloud.size; begin += kChunkPoints) {
+    const std::size_t end = std::min(cloud.size, begin + kChunkPoints);
+    char* const chunk = file.Reserve((end - begin) * stride);
+    char* out = chunk;
+    for (std::size_t i = begin; i < end; ++i) {
+      if (!cloud.points[i].allFinite()) continue;
+      std::memcpy(out, cloud.points[i].data(), 12);
+      out += 12;
+      if (labelled) {
+        std::memcpy(out, &cloud.labels[i], 2);
+        out += 2;
+      }
+      if (organized) {
+        const auto pixel = static_cast<std::uint32_t>(i);
+        std::memcpy(out, &pixel, 4);
+        out += 4;
+      }
     }
-    if (organized) {
-      std::memcpy(out, &i, 4);
-      out += 4;
-    }
+    // Give back what the missing points did not use.
+    const std::size_t unused = (end - begin) * stride - static_cast<std::size_t>(out - chunk);
+    if (unused > 0) file.Unreserve(unused);
   }
-  WriteFileAtomic(path, bytes);
+  file.Commit();
 }
 
-void WritePcd(const fs::path& path, const Cloud& cloud) {
-  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) {
-    throw InputError(path.string() + ": folder " + dir.string() + " does not exist");
-  }
-  const fs::path tmp = TempPathFor(path);
-  const auto level = pcl::console::getVerbosityLevel();
-  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
-  int rc = 0;
+// The PCD that PCL 1.13's savePCDFileBinary writes for PointXYZ / PointXYZL (its header lines,
+// viewpoint at the origin, fields packed without padding, label as a 32-bit unsigned), so
+// the bytes are those tangle wrote through PCL before, without the 74 MB pcl::PointCloud copy.
+void WritePcd(const fs::path& path, const CloudView& cloud) {
+  if (!HostIsLittleEndian()) throw std::runtime_error("WritePcd: big-endian hosts unsupported");
   const bool organized = cloud.IsOrganized();
-  if (cloud.HasLabels()) {
-    pcl::PointCloud<pcl::PointXYZL> pc;
-    pc.resize(cloud.size());
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      pc[i].x = cloud.points[i].x();
-      pc[i].y = cloud.points[i].y();
-      pc[i].z = cloud.points[i].z();
-      pc[i].label = cloud.labels[i];
+  const bool labelled = cloud.HasLabels();
+  std::ostringstream header;
+  header << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
+         << (labelled ? "FIELDS x y z label\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+                      : "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n")
+         << "WIDTH " << (organized ? static_cast<std::size_t>(cloud.width) : cloud.size) << "\n"
+         << "HEIGHT " << (organized ? cloud.height : 1) << "\n"
+         << "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << cloud.size << "\nDATA binary\n";
+  AtomicFileWriter file(path);
+  const std::string h = header.str();
+  file.Append(h.data(), h.size());
+  const std::size_t stride = labelled ? 16 : 12;
+  constexpr std::size_t kChunkPoints = 16384;
+  for (std::size_t begin = 0; begin < cloud.size; begin += kChunkPoints) {
+    const std::size_t end = std::min(cloud.size, begin + kChunkPoints);
+    char* out = file.Reserve((end - begin) * stride);
+    for (std::size_t i = begin; i < end; ++i) {
+      std::memcpy(out, cloud.points[i].data(), 12);
+      out += 12;
+      if (labelled) {
+        const std::uint32_t label = cloud.labels[i];
+        std::memcpy(out, &label, 4);
+        out += 4;
+      }
     }
-    pc.width = organized ? cloud.width : static_cast<std::uint32_t>(cloud.size());
-    pc.height = organized ? cloud.height : 1;
-    pc.is_dense = cloud.CountFinite() == cloud.size();
-    rc = pcl::io::savePCDFileBinary(tmp.string(), pc);
-  } else {
-    pcl::PointCloud<pcl::PointXYZ> pc;
-    pc.resize(cloud.size());
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      pc[i].x = cloud.points[i].x();
-      pc[i].y = cloud.points[i].y();
-      pc[i].z = cloud.points[i].z();
-    }
-    pc.width = organized ? cloud.width : static_cast<std::uint32_t>(cloud.size());
-    pc.height = organized ? cloud.height : 1;
-    pc.is_dense = cloud.CountFinite() == cloud.size();
-    rc = pcl::io::savePCDFileBinary(tmp.string(), pc);
   }
-  pcl::console::setVerbosityLevel(level);
-  if (rc != 0) {
-    fs::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": PCD write failed (disk full or not writable?)");
-  }
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": cannot rename into place");
-  }
+  file.Commit();
 }
 
 Cloud CloudFromCapture(const Capture& capture) {

@@ -1,6 +1,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstring>
@@ -24,7 +25,7 @@ std::string ReadFile(const fs::path& path) {
   return os.str();
 }
 
-void WriteFileAtomic(const fs::path& path, const std::string& bytes) {
+AtomicFileWriter::AtomicFileWriter(const fs::path& path) : path_(path) {
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) {
@@ -32,38 +33,82 @@ void WriteFileAtomic(const fs::path& path, const std::string& bytes) {
   }
   // Unique temporary name in the same folder (same file system, so rename is atomic).
   static std::atomic<unsigned> counter{0};
-  const fs::path tmp = dir / ("." + path.filename().string() + ".tmp." +
-                              std::to_string(::getpid()) + "." + std::to_string(counter++));
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) {
+  tmp_ = dir / ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()) + "." +
+                std::to_string(counter++));
+  fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) {
     const int err = errno;
     if (err == EACCES || err == EROFS || err == EPERM) {
       throw InputError(path.string() + ": folder is not writable: " + std::strerror(err));
     }
     throw std::runtime_error(path.string() + ": cannot create: " + std::strerror(err));
   }
+  buffer_.reset(new char[kBufferBytes]);
+  capacity_ = kBufferBytes;
+}
+
+AtomicFileWriter::~AtomicFileWriter() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!committed_) ::unlink(tmp_.c_str());
+}
+
+void AtomicFileWriter::WriteAll(const char* data, std::size_t size) {
   std::size_t written = 0;
-  while (written < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+  while (written < size) {
+    const ssize_t n = ::write(fd_, data + written, size - written);
     if (n < 0) {
       if (errno == EINTR) continue;
-      const int err = errno;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(path.string() + ": write failed: " + std::strerror(err));
+      throw std::runtime_error(path_.string() + ": write failed: " + std::strerror(errno));
     }
     written += static_cast<std::size_t>(n);
   }
+}
+
+void AtomicFileWriter::Append(const void* data, std::size_t size) {
+  if (used_ + size > capacity_) Flush();
+  if (size >= capacity_) {
+    WriteAll(static_cast<const char*>(data), size);
+    return;
+  }
+  std::memcpy(buffer_.get() + used_, data, size);
+  used_ += size;
+}
+
+char* AtomicFileWriter::Reserve(std::size_t size) {
+  if (used_ + size > capacity_) Flush();
+  if (size > capacity_) {
+    buffer_.reset(new char[size]);
+    capacity_ = size;
+  }
+  char* at = buffer_.get() + used_;
+  used_ += size;
+  return at;
+}
+
+void AtomicFileWriter::Unreserve(std::size_t size) { used_ -= std::min(size, used_); }
+
+void AtomicFileWriter::Flush() {
+  WriteAll(buffer_.get(), used_);
+  used_ = 0;
+}
+
+void AtomicFileWriter::Commit() {
+  Flush();
+  const int fd = fd_;
+  fd_ = -1;
   if (::close(fd) != 0) {
-    const int err = errno;
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(path.string() + ": write failed on close: " + std::strerror(err));
+    throw std::runtime_error(path_.string() + ": write failed on close: " + std::strerror(errno));
   }
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(path.string() + ": cannot rename into place: " + ec.message());
-  }
+  std::error_code ec;
+  fs::rename(tmp_, path_, ec);
+  if (ec) throw std::runtime_error(path_.string() + ": cannot rename into place: " + ec.message());
+  committed_ = true;
+}
+
+void WriteFileAtomic(const fs::path& path, const std::string& bytes) {
+  AtomicFileWriter file(path);
+  file.Append(bytes.data(), bytes.size());
+  file.Commit();
 }
 
 }  // namespace tangle

@@ -1,4 +1,10 @@
-// Grayscale (8 and 16 bit) and RGB PNG through libpng, in memory, then written atomically.
+// Grayscale (8 and 16 bit) and RGB PNG, in memory, then written atomically. The scene
+// images (WritePng16, WritePng8, WriteDepthPng16) are encoded here with libdeflate (a whole
+// image per call; faster than libpng's zlib at a smaller size, docs/performance.md): each row
+// filtered with PNG filter 2 ("Up", the byte above; vectorizes, and the best of the five
+// filters here but for gray.png, within 1 %), one IDAT chunk. RGB overlays and every reader
+// go through libpng.
+#include <libdeflate.h>
 #include <png.h>
 
 #include <cmath>
@@ -64,6 +70,77 @@ std::string EncodePng(const std::string& what, int width, int height, int bit_de
   return bytes;
 }
 
+// A depth in units of kDepthPngScale_m (0 = missing, saturating at 65535).
+std::uint16_t DepthToPngUnits(double d) {
+  if (!(std::isfinite(d) && d > 0.0)) return 0;
+  const double units = std::round(d / kDepthPngScale_m);
+  return units >= 65535.0 ? 65535 : static_cast<std::uint16_t>(units);
+}
+
+// Appends one PNG chunk: length, type, data, and the CRC-32 of type and data, as PNG (ISO 3309, the same as zlib's and gzip's).
+void AppendChunk(std::string* out, const char type[4], const unsigned char* data,
+                 std::size_t size) {
+  auto put32 = [out](std::uint32_t v) {
+    const char b[4] = {static_cast<char>(v >> 24), static_cast<char>(v >> 16),
+                       static_cast<char>(v >> 8), static_cast<char>(v)};
+    out->append(b, 4);
+  };
+  put32(static_cast<std::uint32_t>(size));
+  const std::size_t start = out->size();
+  out->append(type, 4);
+  out->append(reinterpret_cast<const char*>(data), size);
+  put32(static_cast<std::uint32_t>(libdeflate_crc32(
+      0, out->data() + start, size + 4)));
+}
+
+// A grayscale PNG of `bit_depth` 8 or 16, level-1 libdeflate: `fill_row(v, row)` writes row
+// v's samples (16-bit big-endian) into `row`. `what` names the image in an error.
+template <typename FillRow>
+std::string EncodeGrayPngFast(const std::string& what, int width, int height, int bit_depth,
+                              FillRow fill_row) {
+  constexpr int kLevel = 1;  // docs/performance.md: levels 2-6 save 2-8 % at 1.2-2.5x the time
+  constexpr unsigned char kFilterUp = 2;
+  const std::size_t row_bytes = static_cast<std::size_t>(width) * (bit_depth / 8);
+  std::vector<unsigned char> filtered((row_bytes + 1) * height);
+  std::vector<unsigned char> rows[2] = {std::vector<unsigned char>(row_bytes, 0),
+                                        std::vector<unsigned char>(row_bytes, 0)};
+  for (int v = 0; v < height; ++v) {
+    unsigned char* row = rows[v & 1].data();
+    const unsigned char* above = rows[(v & 1) ^ 1].data();  // zeros above the first row
+    fill_row(v, row);
+    unsigned char* out = filtered.data() + (row_bytes + 1) * static_cast<std::size_t>(v);
+    out[0] = kFilterUp;
+    for (std::size_t x = 0; x < row_bytes; ++x) {
+      out[1 + x] = static_cast<unsigned char>(row[x] - above[x]);
+    }
+  }
+  libdeflate_compressor* compressor = libdeflate_alloc_compressor(kLevel);
+  if (!compressor) throw std::runtime_error(what + ": cannot allocate a PNG compressor");
+  std::vector<unsigned char> idat(libdeflate_zlib_compress_bound(compressor, filtered.size()));
+  const std::size_t idat_size = libdeflate_zlib_compress(compressor, filtered.data(),
+                                                         filtered.size(), idat.data(),
+                                                         idat.size());
+  libdeflate_free_compressor(compressor);
+  if (idat_size == 0) throw std::runtime_error(what + ": PNG compression failed");
+  std::string png("\x89PNG\r\n\x1a\n", 8);
+  const auto w = static_cast<std::uint32_t>(width), h = static_cast<std::uint32_t>(height);
+  const unsigned char ihdr[13] = {
+      static_cast<unsigned char>(w >> 24), static_cast<unsigned char>(w >> 16),
+      static_cast<unsigned char>(w >> 8),  static_cast<unsigned char>(w),
+      static_cast<unsigned char>(h >> 24), static_cast<unsigned char>(h >> 16),
+      static_cast<unsigned char>(h >> 8),  static_cast<unsigned char>(h),
+      static_cast<unsigned char>(bit_depth),
+      0,   // colour type: grayscale
+      0,   // compression: deflate
+      0,   // filter method: adaptive (per-row filter byte)
+      0};  // no interlace
+  png.reserve(8 + 25 + 12 + idat_size + 12);
+  AppendChunk(&png, "IHDR", ihdr, sizeof ihdr);
+  AppendChunk(&png, "IDAT", idat.data(), idat_size);
+  AppendChunk(&png, "IEND", nullptr, 0);
+  return png;
+}
+
 void CheckImageSize(const char* function, int width, int height, std::size_t values,
                     std::size_t channels) {
   if (width <= 0 || height <= 0 || values != static_cast<std::size_t>(width) * height * channels) {
@@ -111,25 +188,43 @@ std::vector<png_byte> DecodePngGray(const fs::path& path, int bit_depth, int* wi
 void WritePng16(const fs::path& path, int width, int height,
                 const std::vector<std::uint16_t>& px) {
   CheckImageSize("WritePng16", width, height, px.size(), 1);
-  // Fast compression: depth images are written once per scene and compress well anyway.
-  WriteFileAtomic(path, EncodePng(path.string(), width, height, 16, PNG_COLOR_TYPE_GRAY, 1,
-                                  [&](int v, png_bytep row) {
-                                    for (int u = 0; u < width; ++u) {
-                                      const std::uint16_t value =
-                                          px[static_cast<std::size_t>(v) * width + u];
-                                      row[2 * u] = static_cast<png_byte>(value >> 8);
-                                      row[2 * u + 1] = static_cast<png_byte>(value & 0xff);
-                                    }
-                                  }));
+  WriteFileAtomic(path, EncodeGrayPngFast(path.string(), width, height, 16,
+                                          [&](int v, unsigned char* row) {
+                                            const std::uint16_t* in =
+                                                px.data() + static_cast<std::size_t>(v) * width;
+                                            for (int u = 0; u < width; ++u) {
+                                              row[2 * u] = static_cast<unsigned char>(in[u] >> 8);
+                                              row[2 * u + 1] =
+                                                  static_cast<unsigned char>(in[u] & 0xff);
+                                            }
+                                          }));
+}
+
+void WriteDepthPng16(const fs::path& path, int width, int height,
+                     const std::vector<float>& depth_m) {
+  CheckImageSize("WriteDepthPng16", width, height, depth_m.size(), 1);
+  WriteFileAtomic(path, EncodeGrayPngFast(path.string(), width, height, 16,
+                                          [&](int v, unsigned char* row) {
+                                            const float* in =
+                                                depth_m.data() + static_cast<std::size_t>(v) * width;
+                                            for (int u = 0; u < width; ++u) {
+                                              const std::uint16_t value = DepthToPngUnits(in[u]);
+                                              row[2 * u] = static_cast<unsigned char>(value >> 8);
+                                              row[2 * u + 1] =
+                                                  static_cast<unsigned char>(value & 0xff);
+                                            }
+                                          }));
 }
 
 void WritePng8(const fs::path& path, int width, int height, const std::vector<std::uint8_t>& px) {
   CheckImageSize("WritePng8", width, height, px.size(), 1);
-  WriteFileAtomic(path, EncodePng(path.string(), width, height, 8, PNG_COLOR_TYPE_GRAY, 1,
-                                  [&](int v, png_bytep row) {
-                                    std::memcpy(row, px.data() + static_cast<std::size_t>(v) * width,
-                                                width);
-                                  }));
+  WriteFileAtomic(path, EncodeGrayPngFast(path.string(), width, height, 8,
+                                          [&](int v, unsigned char* row) {
+                                            std::memcpy(row,
+                                                        px.data() +
+                                                            static_cast<std::size_t>(v) * width,
+                                                        width);
+                                          }));
 }
 
 std::string EncodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb) {
@@ -156,14 +251,8 @@ std::vector<std::uint8_t> ReadPng8(const fs::path& path, int* width, int* height
 }
 
 std::vector<std::uint16_t> DepthToPng16(const std::vector<float>& depth_m) {
-  std::vector<std::uint16_t> out(depth_m.size(), 0);
-  for (std::size_t i = 0; i < depth_m.size(); ++i) {
-    const double d = depth_m[i];
-    if (std::isfinite(d) && d > 0.0) {
-      const double units = std::round(d / kDepthPngScale_m);
-      out[i] = units >= 65535.0 ? 65535 : static_cast<std::uint16_t>(units);
-    }
-  }
+  std::vector<std::uint16_t> out(depth_m.size());
+  for (std::size_t i = 0; i < depth_m.size(); ++i) out[i] = DepthToPngUnits(depth_m[i]);
   return out;
 }
 

@@ -85,7 +85,10 @@ GeneratedScene RenderTruth(const GroundTruth& truth, const SensorSpec& sensor,
   SensorSimulator sim(scene.truth);
   sim.Commit();
   scene.capture = sim.Render(sensor, noise_seed);
+  scene.times.frame_s = Seconds(t0);
+  const auto t1 = std::chrono::steady_clock::now();
   ComputeVisibility(scene.capture, sim, sensor, &scene.truth);
+  scene.times.visibility_s = Seconds(t1);
   scene.times.render_s = Seconds(t0);
   return scene;
 }
@@ -152,9 +155,10 @@ void WriteSceneFolder(const std::filesystem::path& dir, const GeneratedScene& sc
     WriteFileAtomic(tmp / "spec.json", SceneSpecToJsonText(scene.spec));
     WriteFileAtomic(tmp / "truth.json", GroundTruthToJsonText(scene.truth));
     for (const auto& [name, bytes] : outputs.extra_files) WriteFileAtomic(tmp / name, bytes);
-    const Cloud cloud = CloudFromCapture(scene.capture);
     const Capture& c = scene.capture;
-    // The writers are independent; run them side by side (output bytes do not depend on it).
+    const CloudView cloud = ViewOf(c);  // the capture's own arrays: no copy of the points
+    // The writers are independent; run them side by side (output bytes do not depend on it),
+    // the two big clouds first so that the small files fill in behind them.
     tbb::parallel_invoke(
         [&] {
           if (outputs.ply) WritePly(tmp / "cloud.ply", cloud);
@@ -163,11 +167,20 @@ void WriteSceneFolder(const std::filesystem::path& dir, const GeneratedScene& sc
           if (outputs.pcd) WritePcd(tmp / "cloud.pcd", cloud);
         },
         [&] {
-          if (!outputs.pngs) return;
-          WritePng16(tmp / "depth.png", c.width, c.height, DepthToPng16(c.depth_m));
-          WritePng16(tmp / "depth_exact.png", c.width, c.height, DepthToPng16(c.depth_exact_m));
-          WritePng16(tmp / "labels.png", c.width, c.height, c.labels);
-          if (c.gray.size() == c.size()) WritePng8(tmp / "gray.png", c.width, c.height, c.gray);
+          if (outputs.pngs) WriteDepthPng16(tmp / "depth.png", c.width, c.height, c.depth_m);
+        },
+        [&] {
+          if (outputs.pngs) {
+            WriteDepthPng16(tmp / "depth_exact.png", c.width, c.height, c.depth_exact_m);
+          }
+        },
+        [&] {
+          if (outputs.pngs) WritePng16(tmp / "labels.png", c.width, c.height, c.labels);
+        },
+        [&] {
+          if (outputs.pngs && c.gray.size() == c.size()) {
+            WritePng8(tmp / "gray.png", c.width, c.height, c.gray);
+          }
         },
         [&] {
           if (outputs.glb) WriteSceneGlb(tmp / "scene.glb", scene.truth);

@@ -203,19 +203,6 @@ struct TubeCapsules {
   std::vector<Capsule> segments;  // world frame; primitive id = segment index
 };
 
-// One capsule entry of a camera ray (visibility pass).
-struct TubeEntry {
-  unsigned lane, tube, segment;
-  double t;
-  // By tube first, so that the projector rays of one packet mostly test one tube.
-  bool operator<(const TubeEntry& o) const {
-    if (tube != o.tube) return tube < o.tube;
-    if (lane != o.lane) return lane < o.lane;
-    if (t != o.t) return t < o.t;
-    return segment < o.segment;  // the same tie rule as CapsuleIntersect
-  }
-};
-
 struct OriginTerms;
 
 // The rays of one packet in double precision, for the capsule callbacks (indexed by ray id).
@@ -241,11 +228,6 @@ struct TubeContext {
   // projector its surface faces cannot enter it again, so it is not tested.
   unsigned start_geometry[kLanes];
   unsigned start_segment[kLanes];
-  // Shadow rays of the visibility pass: only this tube may occlude (none: every geometry).
-  unsigned only_geometry[kLanes];
-  // Camera rays of the visibility pass: when set, every capsule entry along the ray is
-  // recorded here and nothing is committed, so traversal runs the whole ray.
-  std::vector<TubeEntry>* entries = nullptr;
   // The OriginTerms of every capsule for `origin`: origin_terms[geometry][primitive].
   const std::vector<OriginTerms>* origin_terms = nullptr;
 };
@@ -584,32 +566,22 @@ inline __attribute__((always_inline)) void CapsuleIntersectBody(
   const OriginTerms& ot = context->origin_terms[args->geomID][args->primID];
   CylinderTerms ct;
   ct.Compute(*context, rays, n, c, ot);
-  if (!context->entries) {
-    alignas(64) double gathered[kLanes];
-    const double* best = context->best_t + rays.first;
-    if (!rays.contiguous) {
-      for (unsigned i = 0; i < n; ++i) gathered[i] = context->best_t[rays.ids[i]];
-      best = gathered;
-    }
-    constexpr double kFar = 1e30;  // stands for +inf, so that no lane computes inf * 0
+  alignas(64) double gathered[kLanes];
+  const double* best = context->best_t + rays.first;
+  if (!rays.contiguous) {
+    for (unsigned i = 0; i < n; ++i) gathered[i] = context->best_t[rays.ids[i]];
+    best = gathered;
+  }
+  constexpr double kFar = 1e30;  // stands for +inf, so that no lane computes inf * 0
   const int* valid = args->valid;
   if (!MayMeetCapsule(
           ct, n, c, ot, tube->radius_m, [valid](unsigned i) { return valid[i] == -1; },
           [best](unsigned i) { return best[i] < kFar ? best[i] * (1.0 + 1e-9) : kFar; })) {
     return;
   }
-  }
   alignas(64) double t[kLanes];
   CapsuleEntries(ct, n, c, ot, t);
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  if (context->entries) {
-    for (unsigned i = 0; i < n; ++i) {
-      if (args->valid[i] == -1 && t[i] < kInf) {
-        context->entries->push_back({rays.ids[i], args->geomID, args->primID, t[i]});
-      }
-    }
-    return;
-  }
   // Only the ids are kept: depth and normal come from the capsule itself (CastBlock).
   if (rays.contiguous) {
     CommitNearerLanes(args, ray, n, rays.first, t);
@@ -631,17 +603,15 @@ inline __attribute__((always_inline)) void CapsuleOccludedBody(
   const unsigned n = args->N;
   const unsigned geometry = args->geomID, primitive = args->primID;
   const LaneRays rays(args->ray, args->valid, n);
-  // The lanes this capsule may block: active, not starting on it, and (visibility pass) of
-  // the one tube that may occlude. All 32-bit, so the loop vectorizes.
+  // The lanes this capsule may block: active and not starting on it. All 32-bit, so the loop
+  // vectorizes.
   alignas(64) std::int32_t tested[kLanes];
   std::int32_t any = 0;
   for (unsigned i = 0; i < n; ++i) {
     const std::size_t id = rays.contiguous ? rays.first + i : rays.ids[i];  // invariant test
-    const unsigned only = context->only_geometry[id];
     const bool own = (context->start_geometry[id] == geometry) &
                      (context->start_segment[id] == primitive);
-    tested[i] = (args->valid[i] == -1) & !own &
-                ((only == RTC_INVALID_GEOMETRY_ID) | (only == geometry));
+    tested[i] = (args->valid[i] == -1) & !own;
     any |= tested[i];
   }
   if (!any) return;
@@ -798,8 +768,8 @@ struct CameraPacket {
   }
 };
 
-// Projector occlusion rays, up to one per lane. Made once per task; rays are added one at a
-// time (Add, then Clear after the Cast) or a whole packet at once (SetAll).
+// Projector occlusion rays, up to one per lane. Made once per task; SetAll aims a whole
+// packet.
 struct ShadowPacket {
   alignas(64) int valid[kLanes];
   alignas(64) RTCRay16 ray;
@@ -821,32 +791,9 @@ struct ShadowPacket {
       Deactivate(lane);
     }
   }
-  // From surface point p (whose capsule, if any, is start_geometry / start_segment) to the
-  // projector, starting kShadowOffset_m off the surface.
-  void Add(int lane, const FrameSetup& f, const Vec3& p, const Vec3& to_projector,
-           double distance, unsigned start_geometry, unsigned start_segment,
-           unsigned only_geometry) {
-    valid[lane] = -1;
-    ++count;
-    ray.org_x[lane] = static_cast<float>(p.x());
-    ray.org_y[lane] = static_cast<float>(p.y());
-    ray.org_z[lane] = static_cast<float>(p.z());
-    ray.dir_x[lane] = static_cast<float>(to_projector.x());
-    ray.dir_y[lane] = static_cast<float>(to_projector.y());
-    ray.dir_z[lane] = static_cast<float>(to_projector.z());
-    const double tnear = kShadowOffset_m / distance;
-    ray.tnear[lane] = static_cast<float>(tnear);
-    ray.tfar[lane] = static_cast<float>(kShadowRayEnd);
-    const Vec3 from_projector = p + tnear * to_projector - f.projector_world;
-    context.dir_x[lane] = from_projector.x();
-    context.dir_y[lane] = from_projector.y();
-    context.dir_z[lane] = from_projector.z();
-    context.start_geometry[lane] = start_geometry;
-    context.start_segment[lane] = start_segment;
-    context.only_geometry[lane] = only_geometry;
-  }
-  // Sets every lane at once: a ray from hit i of `lanes` where cast[i] != 0 (as Add), else
-  // an inactive lane. start_geometry / start_segment as in Add, per lane.
+  // Sets every lane at once: a ray from hit i of `lanes` where cast[i] != 0, from the hit
+  // point (on capsule start_geometry[i] / start_segment[i], if any) to the projector,
+  // starting kShadowOffset_m off the surface; else an inactive lane.
   void SetAll(const FrameSetup& f, const ShadedLanes& lanes, const std::int32_t* cast,
               const unsigned* start_geometry, const unsigned* start_segment);
   // Casts the active rays; occluded[lane] says which were blocked (lanes without a ray:
@@ -859,13 +806,6 @@ struct ShadowPacket {
       occluded[lane] = valid[lane] && ray.tfar[lane] < 0.0f;
     }
   }
-  // Makes every lane inactive again, for the next Adds.
-  void Clear() {
-    for (int lane = 0; lane < kLanes; ++lane) {
-      if (valid[lane]) Deactivate(lane);
-    }
-    count = 0;
-  }
 
  private:
   // An inactive ray that Embree accepts even when it ignores the valid mask (see
@@ -874,7 +814,6 @@ struct ShadowPacket {
     valid[lane] = 0;
     context.dir_x[lane] = context.dir_y[lane] = context.dir_z[lane] = 0.0;
     context.start_geometry[lane] = context.start_segment[lane] = RTC_INVALID_GEOMETRY_ID;
-    context.only_geometry[lane] = RTC_INVALID_GEOMETRY_ID;
     ray.org_x[lane] = ray.org_y[lane] = ray.org_z[lane] = 0.0f;
     ray.dir_x[lane] = ray.dir_y[lane] = 0.0f;
     ray.dir_z[lane] = 1.0f;
@@ -1007,7 +946,6 @@ void ShadowPacket::SetAll(const FrameSetup& f, const ShadedLanes& lanes,
     context.dir_z[i] = lanes.pz[i] + tnear * lanes.tz[i] - qz;
     context.start_geometry[i] = start_geometry[i];
     context.start_segment[i] = start_segment[i];
-    context.only_geometry[i] = RTC_INVALID_GEOMETRY_ID;
   }
   count = cast_count;
 }
@@ -1080,64 +1018,51 @@ void CastBlock(RTCScene scene, unsigned bin_geometry,
   }
 }
 
-// Visibility pass for block (bx, by): adds to counts[k] the pixels at which tube k alone
-// would be measured (CastBlock's decisions with only tube k in the scene). One camera packet
-// records every capsule entry along each ray against `tubes_scene` (all tubes, no bin); the
-// first entry into each tube is shaded, and its projector ray may be blocked only by that
-// tube.
-void CountAloneBlock(RTCScene tubes_scene, const std::vector<const TubeCapsules*>& tubes,
-                     const FrameSetup& f, int bx, int by, CameraPacket* camera_packet,
-                     ShadowPacket* shadow_packet, std::vector<TubeEntry>* entries,
-                     std::vector<int>* counts) {
+// Visibility pass for block (bx, by) and tube k: adds to *count the pixels at which tube k
+// alone would be measured — CastBlock's decisions with only tube k in the scene. `tube_scene`
+// holds tube k alone (its geometry id 0), and the packets' origin tables point at tube k's
+// terms, so the camera rays find the first entry into tube k (the nearest, ties to the lower
+// segment, as in the frame), shaded by the same kernel, and only tube k may block the
+// projector ray.
+void CountTubeBlock(RTCScene tube_scene, const TubeCapsules& tube, const FrameSetup& f, int bx,
+                    int by, CameraPacket* camera_packet, ShadowPacket* shadow_packet,
+                    int* count) {
   CameraPacket& camera = *camera_packet;
   ShadowPacket& shadow = *shadow_packet;
   camera.Aim(f, bx, by, nullptr);
-  entries->clear();
-  camera.context.entries = entries;
-  rtcIntersect16(camera.valid, tubes_scene, &camera.context.base, &camera.rh);
-  std::sort(entries->begin(), entries->end());
-  std::array<unsigned, kLanes> tube_of_slot{};
-  auto flush = [&] {
-    const int used = shadow.count;
-    bool occluded[kLanes];
-    shadow.Cast(tubes_scene, occluded);
-    shadow.Clear();
-    for (int slot = 0; slot < used; ++slot) {
-      if (!occluded[slot]) ++(*counts)[tube_of_slot[slot]];
-    }
-  };
-  // The first entry into each tube along each ray, shaded kLanes at a time.
+  rtcIntersect16(camera.valid, tube_scene, &camera.context.base, &camera.rh);
   ShadedLanes s;
-  std::array<const TubeEntry*, kLanes> batch{};
-  int batched = 0;
-  auto shade_batch = [&] {
-    s.Shade(f, batched);
-    for (int k = 0; k < batched; ++k) {
-      const TubeEntry& e = *batch[static_cast<std::size_t>(k)];
-      if (s.state[k] != kLit) continue;
-      if (!f.projector_shadowing) {
-        ++(*counts)[e.tube];
-        continue;
-      }
-      const int slot = shadow.count;
-      tube_of_slot[static_cast<std::size_t>(slot)] = e.tube;
-      shadow.Add(slot, f, s.Point(k), s.ToProjector(k), s.distance[k], e.tube, e.segment,
-                 e.tube);
-      if (shadow.count == kLanes) flush();
+  bool hit[kLanes];
+  bool any = false;
+  for (int lane = 0; lane < kLanes; ++lane) {
+    hit[lane] = camera.valid[lane] && camera.context.best_geometry[lane] == 0;
+    any |= hit[lane];
+    const Vec3& d = camera.dir_world[lane];
+    if (!hit[lane]) {  // shaded below like the others, the result unused
+      s.Set(lane, d, 1.0, Vec3::UnitZ());
+      continue;
     }
-    batched = 0;
-  };
-  for (std::size_t i = 0; i < entries->size(); ++i) {
-    const TubeEntry& e = (*entries)[i];
-    if (i > 0 && (*entries)[i - 1].tube == e.tube && (*entries)[i - 1].lane == e.lane) continue;
-    const Vec3& d = camera.dir_world[e.lane];
-    const Vec3 n = CapsuleNormal(tubes[e.tube]->segments[e.segment], f.camera_world + e.t * d);
-    s.Set(batched, d, e.t, n);
-    batch[static_cast<std::size_t>(batched++)] = &e;
-    if (batched == kLanes) shade_batch();
+    const double t = camera.context.best_t[lane];
+    s.Set(lane, d, t,
+          CapsuleNormal(tube.segments[camera.context.best_primitive[lane]],
+                        f.camera_world + t * d));
   }
-  shade_batch();
-  flush();
+  if (!any) return;
+  s.Shade(f, kLanes);
+  alignas(64) std::int32_t lit[kLanes];
+  alignas(64) unsigned start_geometry[kLanes], start_segment[kLanes];
+  for (int lane = 0; lane < kLanes; ++lane) {
+    lit[lane] = hit[lane] && s.state[lane] == kLit;
+    start_geometry[lane] = hit[lane] ? 0u : RTC_INVALID_GEOMETRY_ID;
+    start_segment[lane] =
+        hit[lane] ? camera.context.best_primitive[lane] : RTC_INVALID_GEOMETRY_ID;
+  }
+  bool occluded[kLanes] = {};
+  if (f.projector_shadowing) {
+    shadow.SetAll(f, s, lit, start_geometry, start_segment);
+    shadow.Cast(tube_scene, occluded);
+  }
+  for (int lane = 0; lane < kLanes; ++lane) *count += lit[lane] && !occluded[lane] ? 1 : 0;
 }
 
 // The bin as five axis-aligned boxes (DESIGN §3: inside floor top at z = 0), one Embree user
@@ -1223,10 +1148,6 @@ void BinOccluded(const RTCOccludedFunctionNArguments* args) {
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const unsigned id = RTCRayN_id(args->ray, n, i);
-    if (context->only_geometry[id] != RTC_INVALID_GEOMETRY_ID &&
-        context->only_geometry[id] != args->geomID) {
-      continue;
-    }
     const Vec3 d(context->dir_x[id], context->dir_y[id], context->dir_z[id]);
     const SlabSpan span = Slabs(context->origin, d, box[0], box[1]);
     if (span.t_in <= span.t_out && span.t_out >= 0.0 && span.t_in <= 1.0) {
@@ -1391,14 +1312,14 @@ struct SensorSimulator::Impl {
   unsigned bin_geometry = RTC_INVALID_GEOMETRY_ID;
   std::vector<std::unique_ptr<TubeCapsules>> tubes;  // user data of the Embree geometries
   std::vector<const TubeCapsules*> tube_of_geometry;
-  RTCScene tubes_scene = nullptr;  // the tubes without the bin (visibility pass)
+  std::vector<RTCScene> tube_scenes;  // tube k alone, as geometry 0 (visibility pass)
   Bin bin;
   std::unique_ptr<BinBoxes> bin_boxes;  // user data of the bin geometry
   const char* kernel_isa = "";
   bool committed = false;
 
   ~Impl() {
-    if (tubes_scene) rtcReleaseScene(tubes_scene);
+    for (RTCScene s : tube_scenes) rtcReleaseScene(s);
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
   }
@@ -1420,8 +1341,6 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene, const std::string& em
   im.scene = rtcNewScene(im.device);
   rtcSetSceneFlags(im.scene, RTC_SCENE_FLAG_ROBUST);
   rtcSetSceneBuildQuality(im.scene, RTC_BUILD_QUALITY_HIGH);
-  im.tubes_scene = rtcNewScene(im.device);
-  rtcSetSceneBuildQuality(im.tubes_scene, RTC_BUILD_QUALITY_HIGH);
   for (std::size_t k = 0; k < scene.tubes.size(); ++k) {
     const TubeTruth& tube = scene.tubes[k];
     tube.geometry.Validate("tubes[" + std::to_string(k) + "]");
@@ -1430,7 +1349,11 @@ SensorSimulator::SensorSimulator(const GroundTruth& scene, const std::string& em
     const unsigned id = AddTubeCapsules(im.device, im.scene, *capsules, kernels);
     if (id != k) throw std::logic_error("SensorSimulator: unexpected Embree geometry id");
     im.tube_of_geometry.push_back(capsules);
-    AddTubeCapsules(im.device, im.tubes_scene, *capsules, kernels);
+    RTCScene alone = im.tube_scenes.emplace_back(rtcNewScene(im.device));
+    rtcSetSceneBuildQuality(alone, RTC_BUILD_QUALITY_HIGH);
+    if (AddTubeCapsules(im.device, alone, *capsules, kernels) != 0) {
+      throw std::logic_error("SensorSimulator: unexpected Embree geometry id");
+    }
   }
   im.bin_boxes = std::make_unique<BinBoxes>(scene.bin);
   im.bin_geometry = AddBinGeometry(im.device, im.scene, *im.bin_boxes);
@@ -1445,7 +1368,7 @@ void SensorSimulator::Commit() {
   Impl& im = *impl_;
   if (im.committed) return;
   rtcCommitScene(im.scene);
-  rtcCommitScene(im.tubes_scene);
+  for (RTCScene s : im.tube_scenes) rtcCommitScene(s);
   EmbreeErrorToException(im.device, "Commit");
   im.committed = true;
 }
@@ -1718,6 +1641,83 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
   }
 }
 
+namespace {
+
+// Padding of a capsule's box before it is projected, and of the projected pixel range: both
+// far above the rounding of the projection (~1e-12 m, ~1e-9 px) and of an orthonormal camera
+// rotation (1e-6 of ~1 m, see ValidateSensorPose), so no ray that meets a capsule is culled.
+constexpr double kScreenBoundsPadding_m = 1e-3;
+constexpr double kScreenBoundsPadding_px = 2.0;
+
+// The 4 x 4 pixel blocks whose camera rays may meet `tube`, as row-major indices over
+// f.blocks_y x f.blocks_x in increasing order: the union of the screen-space boxes of its
+// capsules. A capsule lies in its padded axis-aligned box, and a box whose corners are all in
+// front of the camera projects inside the bounding rectangle of its projected corners (a point
+// of the box is a convex combination of the corners, and its projection a convex combination
+// of theirs), so a ray outside every rectangle meets no capsule of the tube. With lens
+// distortion (rays not a grid in the image plane) or a capsule reaching behind the camera,
+// every block is kept.
+std::vector<int> TubeBlocks(const FrameSetup& f, const TubeCapsules& tube,
+                            std::vector<std::uint8_t>* mask_buffer) {
+  const std::size_t blocks = static_cast<std::size_t>(f.blocks_x) * f.blocks_y;
+  std::vector<std::uint8_t>& mask = *mask_buffer;
+  mask.assign(blocks, 0);
+  auto all = [&] {
+    std::vector<int> every(blocks);
+    for (std::size_t b = 0; b < blocks; ++b) every[b] = static_cast<int>(b);
+    return every;
+  };
+  if (f.x_of_u.empty()) return all();
+  const CameraIntrinsics& in = f.intrinsics;
+  const Mat3 R_camera_world = f.R_world_camera.transpose();
+  const double pad = tube.radius_m + kScreenBoundsPadding_m;
+  int by_lo = f.blocks_y, by_hi = -1;
+  for (const Capsule& c : tube.segments) {
+    const Vec3 lo = c.a.cwiseMin(c.b).array() - pad;
+    const Vec3 hi = c.a.cwiseMax(c.b).array() + pad;
+    double x_min = std::numeric_limits<double>::infinity(), x_max = -x_min;
+    double y_min = x_min, y_max = -x_min;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Vec3 p_world((corner & 1) ? hi.x() : lo.x(), (corner & 2) ? hi.y() : lo.y(),
+                         (corner & 4) ? hi.z() : lo.z());
+      const Vec3 p = R_camera_world * (p_world - f.camera_world);
+      if (!(p.z() > kScreenBoundsPadding_m)) return all();
+      x_min = std::min(x_min, p.x() / p.z());
+      x_max = std::max(x_max, p.x() / p.z());
+      y_min = std::min(y_min, p.y() / p.z());
+      y_max = std::max(y_max, p.y() / p.z());
+    }
+    // Pixel u's ray has x = (u - cx) / fx (MakeFrameSetup), and fx, fy > 0.
+    const double u0 = std::floor(in.cx + in.fx * x_min - kScreenBoundsPadding_px);
+    const double u1 = std::ceil(in.cx + in.fx * x_max + kScreenBoundsPadding_px);
+    const double v0 = std::floor(in.cy + in.fy * y_min - kScreenBoundsPadding_px);
+    const double v1 = std::ceil(in.cy + in.fy * y_max + kScreenBoundsPadding_px);
+    if (!(u1 >= 0.0 && v1 >= 0.0 && u0 < in.width && v0 < in.height)) continue;
+    const int bx0 = static_cast<int>(std::max(u0, 0.0)) / kBlock;
+    const int by0 = static_cast<int>(std::max(v0, 0.0)) / kBlock;
+    const int bx1 =
+        std::min(static_cast<int>(std::min(u1, double(in.width))) / kBlock, f.blocks_x - 1);
+    const int by1 =
+        std::min(static_cast<int>(std::min(v1, double(in.height))) / kBlock, f.blocks_y - 1);
+    for (int by = by0; by <= by1; ++by) {
+      std::memset(mask.data() + static_cast<std::size_t>(by) * f.blocks_x + bx0, 1,
+                  static_cast<std::size_t>(bx1 - bx0 + 1));
+    }
+    by_lo = std::min(by_lo, by0);
+    by_hi = std::max(by_hi, by1);
+  }
+  std::vector<int> list;
+  for (int by = by_lo; by <= by_hi; ++by) {
+    for (int bx = 0; bx < f.blocks_x; ++bx) {
+      const int b = by * f.blocks_x + bx;
+      if (mask[static_cast<std::size_t>(b)]) list.push_back(b);
+    }
+  }
+  return list;
+}
+
+}  // namespace
+
 std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor) const {
   const Impl& im = *impl_;
   if (!im.committed) {
@@ -1727,23 +1727,39 @@ std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor
   const FrameSetup f = MakeFrameSetup(sensor, im.kernel_isa);
   std::vector<int> counts(static_cast<std::size_t>(TubeCount()), 0);
   if (counts.empty()) return counts;
-  // One pass over the image for all tubes (see CountAloneBlock) instead of one render per
-  // tube: integer sums, so the result does not depend on the tiling or the thread count.
+  // Each tube alone (CountTubeBlock) over the blocks its capsules may cover (TubeBlocks; a
+  // block none of whose rays meets the tube adds nothing): integer sums, so the result does
+  // not depend on the tiling, the thread count or the culling.
+  struct Work {
+    int tube, block;
+  };
+  std::vector<Work> work;
+  {
+    std::vector<std::uint8_t> mask;
+    for (int k = 0; k < TubeCount(); ++k) {
+      for (const int b : TubeBlocks(f, *im.tube_of_geometry[static_cast<std::size_t>(k)], &mask)) {
+        work.push_back({k, b});
+      }
+    }
+  }
   const auto camera_terms = MakeOriginTable(f.camera_world, im.tube_of_geometry);
   const auto projector_terms = MakeOriginTable(f.projector_world, im.tube_of_geometry);
   std::mutex counts_mutex;
+  constexpr std::size_t kTaskBlocks = kTileBlocksX * kTileBlocksY;
   tbb::parallel_for(
-      tbb::blocked_range2d<int>(0, f.blocks_y, kTileBlocksY, 0, f.blocks_x, kTileBlocksX),
-      [&](const tbb::blocked_range2d<int>& r) {
+      tbb::blocked_range<std::size_t>(0, work.size(), kTaskBlocks),
+      [&](const tbb::blocked_range<std::size_t>& r) {
         std::vector<int> local(counts.size(), 0);
-        std::vector<TubeEntry> entries;
         CameraPacket camera(f, camera_terms);
         ShadowPacket shadow(f, projector_terms);
-        for (int by = r.rows().begin(); by != r.rows().end(); ++by) {
-          for (int bx = r.cols().begin(); bx != r.cols().end(); ++bx) {
-            CountAloneBlock(im.tubes_scene, im.tube_of_geometry, f, bx, by, &camera, &shadow,
-                            &entries, &local);
-          }
+        for (std::size_t w = r.begin(); w != r.end(); ++w) {
+          const auto k = static_cast<std::size_t>(work[w].tube);
+          // Tube k is geometry 0 of its scene: its origin terms are the table's first row.
+          camera.context.origin_terms = camera_terms.data() + k;
+          shadow.context.origin_terms = projector_terms.data() + k;
+          CountTubeBlock(im.tube_scenes[k], *im.tube_of_geometry[k], f,
+                         work[w].block % f.blocks_x, work[w].block / f.blocks_x, &camera,
+                         &shadow, &local[k]);
         }
         std::lock_guard<std::mutex> lock(counts_mutex);
         for (std::size_t k = 0; k < counts.size(); ++k) counts[k] += local[k];

@@ -4,6 +4,7 @@
 // writes a temporary file beside the target and renames it, so a failure leaves no partial
 // file and does not touch an existing target.
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,35 @@ namespace fs = std::filesystem;
 /// Write `bytes` to `path` atomically (temp file in the same folder, then rename). Throws InputError if the
 /// folder does not exist or is not writable, std::runtime_error on a write failure.
 void WriteFileAtomic(const fs::path& path, const std::string& bytes);
+
+/// The same, streamed: bytes go through a 1 MiB buffer into a temporary file beside `path`,
+/// which Commit() renames into place; destroyed without Commit() (an exception), the temporary
+/// file is removed and `path` untouched. So a 37 MB cloud is written without a 37 MB copy.
+/// Errors as WriteFileAtomic.
+class AtomicFileWriter {
+ public:
+  explicit AtomicFileWriter(const fs::path& path);
+  ~AtomicFileWriter();
+  AtomicFileWriter(const AtomicFileWriter&) = delete;
+  AtomicFileWriter& operator=(const AtomicFileWriter&) = delete;
+
+  void Append(const void* data, std::size_t size);
+  /// `size` bytes at the end of the buffer for the caller to fill before the next call.
+  char* Reserve(std::size_t size);
+  /// Drops the last `size` bytes of the buffer (of a Reserve that used less).
+  void Unreserve(std::size_t size);
+  void Commit();
+
+ private:
+  static constexpr std::size_t kBufferBytes = std::size_t{1} << 20;
+  void Flush();
+  void WriteAll(const char* data, std::size_t size);
+  fs::path path_, tmp_;
+  int fd_ = -1;
+  bool committed_ = false;
+  std::unique_ptr<char[]> buffer_;  // not zeroed: every byte is written before it is flushed
+  std::size_t capacity_ = 0, used_ = 0;
+};
 /// Whole file as bytes; throws InputError if missing or unreadable.
 std::string ReadFile(const fs::path& path);
 
@@ -64,10 +94,30 @@ void WritePly(const fs::path& path, const Cloud& cloud);
 /// label channel equals labels.png pixel for pixel.
 void WritePcd(const fs::path& path, const Cloud& cloud);
 
+/// The arrays of a cloud without a copy (of a Cloud, or of a Capture: organized, NaN where not
+/// measured, labels kept), for the writers.
+struct CloudView {
+  const Vec3f* points = nullptr;
+  const std::uint16_t* labels = nullptr;  ///< null: no labels
+  std::size_t size = 0;
+  int width = 0;
+  int height = 0;
+  bool IsOrganized() const {
+    return height > 1 && static_cast<std::size_t>(width) * height == size;
+  }
+  bool HasLabels() const { return labels != nullptr; }
+};
+CloudView ViewOf(const Cloud& cloud);
+CloudView ViewOf(const Capture& capture);
+/// WritePly / WritePcd of a view: the same bytes, streamed (AtomicFileWriter), no copy of the
+/// points. The PCD is what PCL's savePCDFileBinary writes for the same points, byte for byte.
+void WritePly(const fs::path& path, const CloudView& cloud);
+void WritePcd(const fs::path& path, const CloudView& cloud);
+
 /// Cloud of a capture (organized, NaN for missing pixels, labels kept).
 Cloud CloudFromCapture(const Capture& capture);
 
-// ---- Images (libpng) ----
+// ---- Images (libdeflate writes the grayscale ones, libpng the rest) ----
 /// 16-bit grayscale PNG.
 void WritePng16(const fs::path& path, int width, int height, const std::vector<std::uint16_t>& px);
 /// 8-bit grayscale PNG (e.g. 0/255 masks).
@@ -80,5 +130,8 @@ std::vector<std::uint8_t> ReadPng8(const fs::path& path, int* width, int* height
 /// Depth in units of 0.1 mm (0 = missing) — DESIGN §7.
 constexpr double kDepthPngScale_m = 0.0001;
 std::vector<std::uint16_t> DepthToPng16(const std::vector<float>& depth_m);
+/// WritePng16(path, width, height, DepthToPng16(depth_m)) without the intermediate image.
+void WriteDepthPng16(const fs::path& path, int width, int height,
+                     const std::vector<float>& depth_m);
 
 }  // namespace tangle

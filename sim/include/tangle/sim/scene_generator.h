@@ -22,7 +22,9 @@ void ValidateSceneSpec(const SceneSpec& spec, const std::string& where = "spec")
 struct StageTimes {
   double generate_s = 0.0;
   double settle_s = 0.0;
-  double render_s = 0.0;
+  double render_s = 0.0;      ///< frame_s + visibility_s (and the scene's BVH build)
+  double frame_s = 0.0;       ///< scene set-up and SensorSimulator::Render
+  double visibility_s = 0.0;  ///< ComputeVisibility
   double write_s = 0.0;
 };
 

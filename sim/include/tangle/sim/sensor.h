@@ -121,8 +121,8 @@ class SensorSimulator {
   /// Per tube: the pixels it would be measured at if it were alone in the scene (no bin, no
   /// other tube): camera ray hits it, depth within range, and — when projector_shadowing —
   /// the projector lights the point (only the tube itself can shadow it). No random noise.
-  /// This is the denominator of TubeTruth::visible_fraction. Computed in one pass over the
-  /// image that records every tube along each camera ray (not one render per tube).
+  /// This is the denominator of TubeTruth::visible_fraction. Each tube is cast alone (its
+  /// own Embree scene) over only the pixel blocks its capsules' screen-space boxes cover.
   std::vector<int> UnoccludedPixelCounts(const SensorSpec& sensor) const;
 
   int TubeCount() const;

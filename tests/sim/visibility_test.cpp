@@ -1,0 +1,136 @@
+// The visibility pass (issue 21): SensorSimulator::UnoccludedPixelCounts casts each tube alone
+// over only the pixel blocks its capsules' screen-space boxes cover. Its counts must be
+// exactly the measured pixels of each tube rendered on its own, whatever the culling skips:
+// checked here against a full frame of a simulator holding that one tube, for a tangled pile
+// with tubes reaching out of the image and rising steeply towards the camera, with and
+// without projector shadows, with lens distortion (no culling) and an image that ends inside
+// a 4 x 4 block.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "tangle/scenes/random.h"
+#include "tangle/sim/sensor.h"
+
+namespace tangle {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadius_m = 0.0125;  // paper §3.1: 25 mm conduit
+
+Pose LookingDown(double height_m) {
+  Pose T = Pose::Identity();
+  T.linear().col(0) = Vec3(1, 0, 0);
+  T.linear().col(1) = Vec3(0, -1, 0);
+  T.linear().col(2) = Vec3(0, 0, -1);
+  T.translation() = Vec3(0, 0, height_m);
+  return T;
+}
+
+// A floor so wide and low that nothing but the tubes can block a camera or projector ray
+// towards a tube: a tube rendered alone in it is measured exactly where it would be with no
+// bin at all.
+Bin FloorOnly() {
+  Bin bin;
+  bin.length_m = 40.0;
+  bin.width_m = 40.0;
+  bin.height_m = 0.001;
+  return bin;
+}
+
+TubeTruth Chain(int id, const std::vector<Vec3>& nodes) {
+  TubeTruth t;
+  t.id = id;
+  t.geometry.radius_m = kRadius_m;
+  t.geometry.nodes = nodes;
+  for (int s = 0; s + 1 < static_cast<int>(nodes.size()); ++s) {
+    t.geometry.segments.push_back({s, s + 1});
+  }
+  return t;
+}
+
+// Eight gently bent 50 cm chains of 2 cm segments crossing each other in layers, one tube
+// rising from the floor to 0.3 m (towards the camera), one running out of the image.
+GroundTruth Pile() {
+  GroundTruth truth;
+  truth.bin = FloorOnly();
+  for (int k = 0; k < 8; ++k) {
+    Rng rng(SubSeed(21, kSeedTubes, static_cast<std::uint64_t>(k)));
+    Vec3 p(rng.Uniform(-0.12, 0.12), rng.Uniform(-0.08, 0.08), kRadius_m + (k % 4) * 0.02);
+    double heading = rng.Uniform(0.0, 2.0 * kPi);
+    std::vector<Vec3> nodes = {p};
+    for (int s = 0; s < 25; ++s) {
+      heading += rng.Uniform(-0.25, 0.25);
+      p += 0.02 * Vec3(std::cos(heading), std::sin(heading), 0.0);
+      p.z() = std::max(kRadius_m, p.z() + rng.Uniform(-0.004, 0.004));
+      nodes.push_back(p);
+    }
+    truth.tubes.push_back(Chain(k, nodes));
+  }
+  truth.tubes.push_back(Chain(8, {Vec3(0.05, 0.02, kRadius_m), Vec3(0.1, 0.05, 0.15),
+                                  Vec3(0.12, 0.06, 0.3)}));
+  truth.tubes.push_back(Chain(9, {Vec3(0.1, -0.05, 0.03), Vec3(0.35, -0.1, 0.03),
+                                  Vec3(0.6, -0.12, 0.03)}));
+  return truth;
+}
+
+// Measured pixels of tube k rendered alone (noise off, so nothing random removes a pixel).
+int AloneByFullFrame(const GroundTruth& pile, int k, const SensorSpec& sensor) {
+  GroundTruth one;
+  one.bin = pile.bin;
+  one.tubes.push_back(pile.tubes[static_cast<std::size_t>(k)]);
+  one.tubes[0].id = 0;
+  SensorSimulator sim(one);
+  sim.Commit();
+  const Capture c = sim.Render(sensor, 1);
+  int count = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    count += c.labels[i] == kLabelFirstTube && c.Measured(i) ? 1 : 0;
+  }
+  return count;
+}
+
+void ExpectCountsOfFullFrames(const SensorSpec& sensor, const char* what) {
+  const GroundTruth pile = Pile();
+  SensorSimulator sim(pile);
+  sim.Commit();
+  const std::vector<int> counts = sim.UnoccludedPixelCounts(sensor);
+  ASSERT_EQ(counts.size(), pile.tubes.size());
+  for (int k = 0; k < static_cast<int>(pile.tubes.size()); ++k) {
+    EXPECT_GT(counts[static_cast<std::size_t>(k)], 1000) << what << ", tube " << k;
+    EXPECT_EQ(counts[static_cast<std::size_t>(k)], AloneByFullFrame(pile, k, sensor))
+        << what << ", tube " << k;
+  }
+}
+
+SensorSpec Zivid() {
+  SensorSpec s;  // the zivid-one-plus-l geometry: 1920 x 1200, f = 2730 px
+  s.T_world_camera = LookingDown(0.85);
+  s.T_camera_projector.translation() = Vec3(0.14, 0, 0);
+  s.noise_enabled = false;
+  return s;
+}
+
+TEST(SensorVisibility, AloneCountsEqualEachTubeRenderedAloneWithProjectorShadows) {
+  ExpectCountsOfFullFrames(Zivid(), "zivid geometry, shadows");
+}
+
+TEST(SensorVisibility, AloneCountsEqualEachTubeRenderedAloneWithoutShadows) {
+  SensorSpec s = Zivid();
+  s.projector_shadowing = false;
+  ExpectCountsOfFullFrames(s, "no shadows");
+}
+
+TEST(SensorVisibility, AloneCountsEqualEachTubeRenderedAloneWithDistortionAndOddSize) {
+  SensorSpec s = Zivid();
+  s.intrinsics.width = 1918;  // ends inside a 4 x 4 block on both axes
+  s.intrinsics.height = 1198;
+  ExpectCountsOfFullFrames(s, "1918 x 1198");
+  s.intrinsics.k1 = -0.08;  // barrel distortion: rays are no grid, every block is cast
+  s.intrinsics.p1 = 0.002;
+  ExpectCountsOfFullFrames(s, "distorted");
+}
+
+}  // namespace
+}  // namespace tangle
