@@ -4,6 +4,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/blocked_range2d.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <array>
@@ -1672,9 +1673,21 @@ std::vector<int> TubeBlocks(const FrameSetup& f, const TubeCapsules& tube,
   const Mat3 R_camera_world = f.R_world_camera.transpose();
   const double pad = tube.radius_m + kScreenBoundsPadding_m;
   int by_lo = f.blocks_y, by_hi = -1;
+  // A long capsule is the union of the capsules along pieces of its axis: boxed piece by
+  // piece (pieces of at most kPieceRadii radii), a long diagonal run covers its own pixels
+  // rather than its whole bounding rectangle.
+  constexpr double kPieceRadii = 4.0;
+  std::vector<std::array<Vec3, 2>> pieces;
   for (const Capsule& c : tube.segments) {
-    const Vec3 lo = c.a.cwiseMin(c.b).array() - pad;
-    const Vec3 hi = c.a.cwiseMax(c.b).array() + pad;
+    const int n = std::clamp(
+        static_cast<int>(std::ceil(c.length / (kPieceRadii * tube.radius_m))), 1, 1000);
+    for (int i = 0; i < n; ++i) {
+      pieces.push_back({c.a + (c.length * i / n) * c.w, c.a + (c.length * (i + 1) / n) * c.w});
+    }
+  }
+  for (const auto& [a, b] : pieces) {
+    const Vec3 lo = a.cwiseMin(b).array() - pad;
+    const Vec3 hi = a.cwiseMax(b).array() + pad;
     double x_min = std::numeric_limits<double>::infinity(), x_max = -x_min;
     double y_min = x_min, y_max = -x_min;
     for (int corner = 0; corner < 8; ++corner) {
@@ -1767,6 +1780,11 @@ std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor
   return counts;
 }
 
+namespace {
+// visible_pixels and visible_sections of every tube of `truth` from the measured pixels.
+void FindVisibleSections(const Capture& capture, int tubes, GroundTruth* truth);
+}  // namespace
+
 void ComputeVisibility(const Capture& capture, const SensorSimulator& sim,
                        const SensorSpec& sensor, GroundTruth* truth) {
   if (!truth) throw std::invalid_argument("ComputeVisibility: truth is null");
@@ -1782,27 +1800,47 @@ void ComputeVisibility(const Capture& capture, const SensorSimulator& sim,
     throw InputError("ComputeVisibility: truth has " + std::to_string(tubes) +
                      " tubes, the simulator " + std::to_string(sim.TubeCount()));
   }
-  const std::vector<int> alone = sim.UnoccludedPixelCounts(sensor);
+  // The alone counts (TBB tasks) and the sections below (one sequential flood fill) are
+  // independent: run side by side, the fill takes one core while the counts use the rest.
+  std::vector<int> alone;
+  tbb::parallel_invoke([&] { alone = sim.UnoccludedPixelCounts(sensor); },
+                       [&] { FindVisibleSections(capture, tubes, truth); });
+  for (int k = 0; k < tubes; ++k) {
+    TubeTruth& t = truth->tubes[static_cast<std::size_t>(k)];
+    t.visible_fraction =
+        alone[k] > 0 ? static_cast<double>(t.visible_pixels) / alone[k] : 0.0;
+  }
+}
+
+namespace {
+
+void FindVisibleSections(const Capture& capture, int tubes, GroundTruth* truth) {
   const int width = capture.width, height = capture.height;
-  auto tube_of = [&](std::size_t i) -> int {
-    if (!capture.Measured(i)) return -1;
-    const int label = capture.labels[i];
-    return label >= kLabelFirstTube && label < kLabelFirstTube + tubes ? label - kLabelFirstTube
-                                                                       : -1;
-  };
+  // tube[i]: the tube measured at pixel i, or -1; a pixel is set to -1 once its section has
+  // taken it, so the flood fill needs no visited flags. Filled in parallel (no sums).
+  std::vector<std::int32_t> tube(capture.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, capture.size(), 1 << 16),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                        const int label = capture.labels[i];
+                        tube[i] = capture.Measured(i) && label >= kLabelFirstTube &&
+                                          label < kLabelFirstTube + tubes
+                                      ? label - kLabelFirstTube
+                                      : -1;
+                      }
+                    });
   for (TubeTruth& t : truth->tubes) {
     t.visible_pixels = 0;
     t.visible_sections.clear();
   }
-  std::vector<std::uint8_t> visited(capture.size(), 0);
   std::vector<int> stack;
   for (std::size_t start = 0; start < capture.size(); ++start) {
-    const int k = tube_of(start);
-    if (k < 0 || visited[start]) continue;
+    const int k = tube[start];
+    if (k < 0) continue;
     VisibleSection section;
     section.min_u = section.max_u = static_cast<int>(start % width);
     section.min_v = section.max_v = static_cast<int>(start / width);
-    visited[start] = 1;
+    tube[start] = -1;
     stack.assign(1, static_cast<int>(start));
     while (!stack.empty()) {
       const int i = stack.back();
@@ -1818,8 +1856,8 @@ void ComputeVisibility(const Capture& capture, const SensorSimulator& sim,
           const int uu = u + du, vv = v + dv;
           if ((du == 0 && dv == 0) || uu < 0 || vv < 0 || uu >= width || vv >= height) continue;
           const std::size_t j = static_cast<std::size_t>(vv) * width + uu;
-          if (visited[j] || tube_of(j) != k) continue;
-          visited[j] = 1;
+          if (tube[j] != k) continue;
+          tube[j] = -1;
           stack.push_back(static_cast<int>(j));
         }
       }
@@ -1830,11 +1868,8 @@ void ComputeVisibility(const Capture& capture, const SensorSimulator& sim,
       t.visible_sections.push_back(section);
     }
   }
-  for (int k = 0; k < tubes; ++k) {
-    TubeTruth& t = truth->tubes[static_cast<std::size_t>(k)];
-    t.visible_fraction =
-        alone[k] > 0 ? static_cast<double>(t.visible_pixels) / alone[k] : 0.0;
-  }
 }
+
+}  // namespace
 
 }  // namespace tangle
