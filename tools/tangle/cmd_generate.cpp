@@ -6,6 +6,7 @@
 
 #include "cli_util.h"
 #include "commands.h"
+#include "dataset.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
 #include "tangle/scenes/random.h"
@@ -14,7 +15,8 @@
 namespace tangle::cli {
 namespace {
 
-void PrintSceneSummary(const GeneratedScene& scene, const std::filesystem::path& dir) {
+void PrintSceneSummary(const GeneratedScene& scene, const std::filesystem::path& dir,
+                       const SceneOutputs& outputs = {}) {
   int measured = 0;
   for (std::size_t i = 0; i < scene.capture.size(); ++i) measured += scene.capture.Measured(i);
   int over_rim = 0;
@@ -30,9 +32,9 @@ void PrintSceneSummary(const GeneratedScene& scene, const std::filesystem::path&
   std::printf("times: generate %.3f s, settle %.3f s, render %.3f s, write %.3f s\n",
               scene.times.generate_s, scene.times.settle_s, scene.times.render_s,
               scene.times.write_s);
-  std::printf("wrote %s/{spec.json,truth.json,cloud.ply,cloud.pcd,depth.png,depth_exact.png,"
-              "labels.png,gray.png,scene.glb}\n",
-              dir.string().c_str());
+  std::string files;
+  for (const std::string& f : SceneFiles(outputs)) files += (files.empty() ? "" : ",") + f;
+  std::printf("wrote %s/{%s}\n", dir.string().c_str(), files.c_str());
 }
 
 }  // namespace
@@ -43,6 +45,7 @@ void AddGenerateCommand(CLI::App& app) {
     std::string out;
     std::string seed;
     std::string sensor;
+    std::string outputs = "all";
   };
   auto opt = std::make_shared<Options>();
   auto* cmd = app.add_subcommand(
@@ -52,16 +55,20 @@ void AddGenerateCommand(CLI::App& app) {
   cmd->add_option("-o,--out", opt->out, "output scene folder")->required();
   cmd->add_option("--seed", opt->seed, "override the spec's seed");
   cmd->add_option("--sensor", opt->sensor, "override the spec's sensor preset (name or file)");
+  cmd->add_option("--outputs", opt->outputs,
+                  "files to write: all (default), none (spec+truth only) or a list of "
+                  "ply,pcd,png,glb");
   cmd->callback([opt] {
+    const SceneOutputs outputs = ParseOutputs(opt->outputs);
     const std::filesystem::path spec_path = ResolveSpecPath(opt->spec);
     SceneSpec spec = ReadSceneSpec(spec_path);
     ApplyAndValidate(&spec, spec_path, opt->seed, opt->sensor);
     GeneratedScene scene = GenerateScene(spec, spec_path.parent_path());
     const auto t = std::chrono::steady_clock::now();
-    WriteSceneFolder(opt->out, scene);
+    WriteSceneFolder(opt->out, scene, outputs);
     scene.times.write_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-    PrintSceneSummary(scene, opt->out);
+    PrintSceneSummary(scene, opt->out, outputs);
   });
 }
 

@@ -8,7 +8,9 @@
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <regex>
@@ -430,56 +432,78 @@ DatasetSummary RunDataset(const SceneSpec& spec, const fs::path& spec_dir,
     std::fflush(stderr);
   };
 
+  // Records a finished (or failed) scene: manifest, summary, progress.
+  auto finish = [&](const SceneRecord& r) {
+    std::lock_guard<std::mutex> lock(mutex);
+    manifest.scenes[slot[r.index]] = r;
+    if (r.status == "complete") {
+      ++summary.generated;
+      ++done_now;
+      summary.generate_s += r.generate_s;
+      summary.settle_s += r.settle_s;
+      summary.render_s += r.render_s;
+      summary.write_s += r.write_s;
+    } else {
+      ++summary.failed;
+      if (summary.first_error.empty()) {
+        summary.first_error = "scene " + SceneName(r.index) + ": " + r.error;
+      }
+    }
+    try {
+      WriteFileAtomic(manifest_path, ManifestToJson(manifest));
+    } catch (const std::exception& e) {
+      failed = true;
+      if (summary.first_error.empty()) summary.first_error = e.what();
+    }
+    report(r);
+  };
+
+  // Each worker simulates scene i + 1 while a writer thread of its own writes scene i (at
+  // most one scene being written per worker, so at most two in memory).
   auto worker = [&] {
+    std::future<void> writing;
     while (!stopping()) {
       const std::size_t k = next++;
       if (k >= todo.size()) break;
       const int index = todo[k];
       SceneRecord r = manifest.scenes[slot[index]];
       const auto ts = std::chrono::steady_clock::now();
+      auto scene = std::make_shared<GeneratedScene>();
       try {
-        GeneratedScene scene = GenerateScene(SceneSpecFor(spec, index), spec_dir);
-        scene.truth.settle.wall_time_s = 0.0;  // reproducible bytes; the time is in the manifest
-        const auto tw = std::chrono::steady_clock::now();
-        WriteSceneFolder(opt.out / SceneName(index), scene, opt.outputs);
-        r.status = "complete";
-        r.timed = true;
-        r.generate_s = scene.times.generate_s;
-        r.settle_s = scene.times.settle_s;
-        r.render_s = scene.times.render_s;
-        r.write_s = SecondsSince(tw);
-        r.total_s = SecondsSince(ts);
-        r.settled = scene.truth.settle.settled;
-        r.retries = scene.truth.settle.retries;
-        r.error.clear();
+        *scene = GenerateScene(SceneSpecFor(spec, index), spec_dir);
+        scene->truth.settle.wall_time_s = 0.0;  // reproducible bytes; the time is in the manifest
       } catch (const std::exception& e) {
         r.status = "failed";
         r.error = e.what();
         failed = true;
+        finish(r);
+        continue;
       }
-      std::lock_guard<std::mutex> lock(mutex);
-      manifest.scenes[slot[index]] = r;
-      if (r.status == "complete") {
-        ++summary.generated;
-        ++done_now;
-        summary.generate_s += r.generate_s;
-        summary.settle_s += r.settle_s;
-        summary.render_s += r.render_s;
-        summary.write_s += r.write_s;
-      } else {
-        ++summary.failed;
-        if (summary.first_error.empty()) {
-          summary.first_error = "scene " + SceneName(index) + ": " + r.error;
+      if (writing.valid()) writing.get();
+      writing = std::async(std::launch::async, [&, scene, r, index, ts]() mutable {
+        try {
+          const auto tw = std::chrono::steady_clock::now();
+          WriteSceneFolder(opt.out / SceneName(index), *scene, opt.outputs);
+          r.status = "complete";
+          r.timed = true;
+          r.generate_s = scene->times.generate_s;
+          r.settle_s = scene->times.settle_s;
+          r.render_s = scene->times.render_s;
+          r.write_s = SecondsSince(tw);
+          r.total_s = SecondsSince(ts);
+          r.settled = scene->truth.settle.settled;
+          r.retries = scene->truth.settle.retries;
+          r.error.clear();
+        } catch (const std::exception& e) {
+          r.status = "failed";
+          r.error = e.what();
+          failed = true;
         }
-      }
-      try {
-        WriteFileAtomic(manifest_path, ManifestToJson(manifest));
-      } catch (const std::exception& e) {
-        failed = true;
-        if (summary.first_error.empty()) summary.first_error = e.what();
-      }
-      report(r);
+        scene.reset();  // free the frame before the next one is written
+        finish(r);
+      });
     }
+    if (writing.valid()) writing.get();
   };
 
   if (threads == 1) {
