@@ -480,6 +480,8 @@ DatasetSummary RunDataset(const SceneSpec& spec, const fs::path& spec_dir,
         continue;
       }
       if (writing.valid()) writing.get();
+      // A failed write stops the run: this scene, simulated meanwhile, stays pending.
+      if (failed.load()) break;
       writing = std::async(std::launch::async, [&, scene, r, index, ts]() mutable {
         try {
           const auto tw = std::chrono::steady_clock::now();
