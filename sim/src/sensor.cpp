@@ -1732,6 +1732,23 @@ std::vector<int> TubeBlocks(const FrameSetup& f, const TubeCapsules& tube,
 }  // namespace
 
 std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor) const {
+  return AloneCounts(sensor, nullptr);
+}
+
+std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor,
+                                                        const Capture& frame) const {
+  if (frame.width != sensor.intrinsics.width || frame.height != sensor.intrinsics.height ||
+      frame.labels.size() != frame.size() || frame.points.size() != frame.size()) {
+    throw InputError("UnoccludedPixelCounts: the frame is " + std::to_string(frame.width) +
+                     " x " + std::to_string(frame.height) + " but the sensor is " +
+                     std::to_string(sensor.intrinsics.width) + " x " +
+                     std::to_string(sensor.intrinsics.height));
+  }
+  return AloneCounts(sensor, &frame);
+}
+
+std::vector<int> SensorSimulator::AloneCounts(const SensorSpec& sensor,
+                                              const Capture* frame) const {
   const Impl& im = *impl_;
   if (!im.committed) {
     throw std::logic_error("SensorSimulator::UnoccludedPixelCounts called before Commit()");
@@ -1767,11 +1784,27 @@ std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor
         ShadowPacket shadow(f, projector_terms);
         for (std::size_t w = r.begin(); w != r.end(); ++w) {
           const auto k = static_cast<std::size_t>(work[w].tube);
+          const int bx = work[w].block % f.blocks_x, by = work[w].block / f.blocks_x;
+          if (frame) {
+            // Every pixel of the block measured on tube k: all count, no ray needed.
+            const auto label = static_cast<std::uint16_t>(kLabelFirstTube + k);
+            int measured = 0, pixels = 0;
+            for (int v = by * kBlock; v < std::min((by + 1) * kBlock, frame->height); ++v) {
+              for (int u = bx * kBlock; u < std::min((bx + 1) * kBlock, frame->width); ++u) {
+                const std::size_t i = static_cast<std::size_t>(v) * frame->width + u;
+                ++pixels;
+                measured += frame->labels[i] == label && frame->Measured(i) ? 1 : 0;
+              }
+            }
+            if (measured == pixels) {
+              local[k] += measured;
+              continue;
+            }
+          }
           // Tube k is geometry 0 of its scene: its origin terms are the table's first row.
           camera.context.origin_terms = camera_terms.data() + k;
           shadow.context.origin_terms = projector_terms.data() + k;
-          CountTubeBlock(im.tube_scenes[k], *im.tube_of_geometry[k], f,
-                         work[w].block % f.blocks_x, work[w].block / f.blocks_x, &camera,
+          CountTubeBlock(im.tube_scenes[k], *im.tube_of_geometry[k], f, bx, by, &camera,
                          &shadow, &local[k]);
         }
         std::lock_guard<std::mutex> lock(counts_mutex);
@@ -1803,7 +1836,7 @@ void ComputeVisibility(const Capture& capture, const SensorSimulator& sim,
   // The alone counts (TBB tasks) and the sections below (one sequential flood fill) are
   // independent: run side by side, the fill takes one core while the counts use the rest.
   std::vector<int> alone;
-  tbb::parallel_invoke([&] { alone = sim.UnoccludedPixelCounts(sensor); },
+  tbb::parallel_invoke([&] { alone = sim.UnoccludedPixelCounts(sensor, capture); },
                        [&] { FindVisibleSections(capture, tubes, truth); });
   for (int k = 0; k < tubes; ++k) {
     TubeTruth& t = truth->tubes[static_cast<std::size_t>(k)];

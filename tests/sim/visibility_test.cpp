@@ -10,6 +10,7 @@
 #include <cmath>
 #include <vector>
 
+#include "tangle/scenes/error.h"
 #include "tangle/scenes/random.h"
 #include "tangle/sim/sensor.h"
 
@@ -127,9 +128,39 @@ TEST(SensorVisibility, AloneCountsEqualEachTubeRenderedAloneWithDistortionAndOdd
   s.intrinsics.width = 1918;  // ends inside a 4 x 4 block on both axes
   s.intrinsics.height = 1198;
   ExpectCountsOfFullFrames(s, "1918 x 1198");
-  s.intrinsics.k1 = -0.08;  // barrel distortion: rays are no grid, every block is cast
+  // Barrel distortion: rays are no grid, every block is cast. A quarter-size image (the same
+  // field of view) keeps the ten whole-image passes short.
+  s.intrinsics.width = 480;
+  s.intrinsics.height = 300;
+  s.intrinsics.fx = s.intrinsics.fy = Zivid().intrinsics.fx / 4.0;
+  s.intrinsics.cx = 239.5;
+  s.intrinsics.cy = 149.5;
+  s.intrinsics.k1 = -0.08;
   s.intrinsics.p1 = 0.002;
   ExpectCountsOfFullFrames(s, "distorted");
+}
+
+TEST(SensorVisibility, CountsFromTheFrameEqualTheCastCounts) {
+  // UnoccludedPixelCounts(sensor, frame) takes blocks measured wholly on one tube from the
+  // frame: with every noise part on (dropouts, flying pixels, outliers), without projector
+  // shadows, and on an image ending inside a block, the counts are the cast ones.
+  const GroundTruth pile = Pile();
+  SensorSimulator sim(pile);
+  sim.Commit();
+  SensorSpec noisy = Zivid();
+  noisy.noise_enabled = true;
+  SensorSpec unshadowed = Zivid();
+  unshadowed.projector_shadowing = false;
+  SensorSpec odd = noisy;
+  odd.intrinsics.width = 1918;
+  odd.intrinsics.height = 1198;
+  for (const SensorSpec& sensor : {noisy, unshadowed, odd}) {
+    const Capture frame = sim.Render(sensor, 5);
+    EXPECT_EQ(sim.UnoccludedPixelCounts(sensor, frame), sim.UnoccludedPixelCounts(sensor));
+  }
+  Capture wrong = sim.Render(noisy, 5);
+  wrong.width = 10;
+  EXPECT_THROW(sim.UnoccludedPixelCounts(noisy, wrong), InputError);
 }
 
 }  // namespace

@@ -124,6 +124,12 @@ class SensorSimulator {
   /// This is the denominator of TubeTruth::visible_fraction. Each tube is cast alone (its
   /// own Embree scene) over only the pixel blocks its capsules' screen-space boxes cover.
   std::vector<int> UnoccludedPixelCounts(const SensorSpec& sensor) const;
+  /// The same counts, faster, given `frame` = Render(sensor, any seed) of this simulator: a
+  /// pixel measured on tube k in the frame is one tube k alone would be measured at (its first
+  /// hit, shading and an unblocked projector ray are the same with fewer occluders; noise only
+  /// removes pixels), so a 4 x 4 block whose pixels are all measured on tube k is counted from
+  /// the frame without casting. Given another frame, the counts are wrong.
+  std::vector<int> UnoccludedPixelCounts(const SensorSpec& sensor, const Capture& frame) const;
 
   int TubeCount() const;
   /// The instruction set of tangle's SIMD kernels (ray-capsule callbacks and the shading of
@@ -134,6 +140,7 @@ class SensorSimulator {
   const Bin& bin() const;
 
  private:
+  std::vector<int> AloneCounts(const SensorSpec& sensor, const Capture* frame) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
