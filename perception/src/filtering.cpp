@@ -1,5 +1,6 @@
 #include "tangle/perception/filtering.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -247,6 +248,34 @@ Work RemoveBin(const Work& w, const BinModel& bin, const FilterParams& p, Filter
   return Subset(w, keep);
 }
 
+// Quantile of the finite depths taken as the floor's when no bin model is given.
+constexpr double kFloorDepthQuantile = 0.995;
+
+// The pass-through window, moved with the scene's floor depth (FilterParams::
+// window_floor_depth_m).
+std::pair<double, double> DepthWindow(const Cloud& cloud, const FilterParams& p, const BinModel* bin) {
+  if (!(p.window_floor_depth_m > 0)) return {p.min_depth_m, p.max_depth_m};
+  double floor_depth_m = 0;
+  if (bin) {
+    const Eigen::Vector4d plane = bin->FloorPlane();  // n.p + d = 0; on the axis p = (0, 0, z)
+    if (std::abs(plane(2)) > 1e-9) floor_depth_m = -plane(3) / plane(2);
+  } else {
+    std::vector<float> z;
+    z.reserve(cloud.size());
+    for (const Vec3f& q : cloud.points) {
+      if (q.allFinite()) z.push_back(q.z());
+    }
+    if (!z.empty()) {
+      const auto k = static_cast<std::size_t>(kFloorDepthQuantile * (z.size() - 1));
+      std::nth_element(z.begin(), z.begin() + k, z.end());
+      floor_depth_m = z[k];
+    }
+  }
+  if (!(floor_depth_m > 0) || !std::isfinite(floor_depth_m)) return {p.min_depth_m, p.max_depth_m};
+  const double shift = floor_depth_m - p.window_floor_depth_m;
+  return {std::max(0.0, p.min_depth_m + shift), p.max_depth_m + shift};
+}
+
 }  // namespace
 
 FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::uint64_t seed,
@@ -294,12 +323,15 @@ FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::u
     clock = now;
   };
 
+  const auto [min_depth_m, max_depth_m] = DepthWindow(cloud, params, bin);
+  out.min_depth_m = min_depth_m;
+  out.max_depth_m = max_depth_m;
   Work w;
   {
     pcl::PassThrough<pcl::PointXYZ> pass;
     pass.setInputCloud(raw);
     pass.setFilterFieldName("z");
-    pass.setFilterLimits(static_cast<float>(params.min_depth_m), static_cast<float>(params.max_depth_m));
+    pass.setFilterLimits(static_cast<float>(min_depth_m), static_cast<float>(max_depth_m));
     pcl::Indices keep;
     pass.filter(keep);
     Work all;
@@ -310,8 +342,8 @@ FilteredCloud FilterCloud(const Cloud& cloud, const FilterParams& params, std::u
   }
   record("pass_through", w.cloud->size());
   if (w.cloud->empty()) {
-    throw InputError("FilterCloud: no point with depth in [" + std::to_string(params.min_depth_m) +
-                     ", " + std::to_string(params.max_depth_m) +
+    throw InputError("FilterCloud: no point with depth in [" + std::to_string(min_depth_m) +
+                     ", " + std::to_string(max_depth_m) +
                      "] m (filter.min_depth_m, filter.max_depth_m); is the cloud in metres?");
   }
   w = RandomSample(w, params.sample_count, internal::PclSeed(seed, kSeedSample1));

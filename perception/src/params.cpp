@@ -26,6 +26,7 @@ constexpr detail::ParamChecks check("");
 void FilterParams::Validate() const {
   check.Positive("filter.min_depth_m", min_depth_m);
   check.Positive("filter.max_depth_m", max_depth_m);
+  check.NonNegative("filter.window_floor_depth_m", window_floor_depth_m);
   if (!(max_depth_m > min_depth_m)) {
     check.Fail("filter.max_depth_m", Num(max_depth_m),
                "must be > filter.min_depth_m = " + Num(min_depth_m));
@@ -88,6 +89,9 @@ void JoiningParams::Validate() const {
   check.Positive("joining.max_tube_length_m", max_tube_length_m);
   check.Positive("joining.visibility_radius_m", visibility_radius_m);
   check.In("joining.max_inflection_rad", max_inflection_rad, 0.0, 3.14159265358979323846, "[0, pi]");
+  check.NonNegative("joining.inflection_weight_m_per_deg", inflection_weight_m_per_deg);
+  check.In("joining.max_behind_fraction", max_behind_fraction, 0.0, 1.0, "[0, 1]");
+  check.Positive("joining.behind_tolerance_m", behind_tolerance_m);
 }
 
 void PaperParams::Validate() const {
@@ -117,6 +121,7 @@ PaperParams PaperParamsFromJsonText(const std::string& text, const std::string& 
     detail::ObjectReader r = top.Child("filter");
     r.Get("min_depth_m", f.min_depth_m);
     r.Get("max_depth_m", f.max_depth_m);
+    r.Get("window_floor_depth_m", f.window_floor_depth_m);
     r.Get("sample_count", f.sample_count);
     r.Get("radius_m", f.radius_m);
     r.Get("radius_min_neighbors", f.radius_min_neighbors);
@@ -194,6 +199,7 @@ std::string PaperParamsToJsonText(const PaperParams& p) {
   const FilterParams& f = p.filter;
   root["filter"] = {{"min_depth_m", f.min_depth_m},
                     {"max_depth_m", f.max_depth_m},
+                    {"window_floor_depth_m", f.window_floor_depth_m},
                     {"sample_count", f.sample_count},
                     {"radius_m", f.radius_m},
                     {"radius_min_neighbors", f.radius_min_neighbors},

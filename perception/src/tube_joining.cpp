@@ -158,6 +158,27 @@ bool GapIsCovered(const RangeImage& image, const Vec3& a, const Vec3& b, double 
   return image.AnyNearer(0.5 * (ua + ub), 0.5 * (va + vb), radius_px, std::max(a.z(), b.z()));
 }
 
+double GapBehindFraction(const RangeImage& image, const Vec3& a, const Vec3& a_out,
+                         const Vec3& b, const Vec3& b_out, double radius_m, double tolerance_m) {
+  const double length = (b - a).norm();
+  constexpr double kSampleStep_m = 0.002;
+  const int n = std::max(2, static_cast<int>(length / kSampleStep_m));
+  const Vec3 m0 = length * a_out, m1 = -length * b_out;
+  int seen = 0, behind = 0;
+  for (int k = 1; k <= n; ++k) {
+    const double t = static_cast<double>(k) / (n + 1), t2 = t * t, t3 = t2 * t;
+    const Vec3 q = (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
+                   (t3 - t2) * m1;
+    double u, v;
+    if (!image.projection().Project(q, &u, &v)) continue;
+    const float depth = image.DepthAt(static_cast<int>(std::lround(u)), static_cast<int>(std::lround(v)));
+    if (!std::isfinite(depth)) continue;
+    ++seen;
+    if (depth > q.z() - radius_m + tolerance_m) ++behind;
+  }
+  return seen == 0 ? 0.0 : static_cast<double>(behind) / seen;
+}
+
 std::vector<JoinedTube> JoinTubes(const std::vector<Cylinder>& cylinders,
                                   const RangeImage* range_image, const JoiningParams& params,
                                   JoiningStats* stats) {
@@ -204,7 +225,19 @@ std::vector<JoinedTube> JoinTubes(const std::vector<Cylinder>& cylinders,
         ++st.rejected_inflection;
         continue;
       }
-      pairs.push_back({euclid + params.angle_weight_m_per_deg * angular, euclid, ea, eb});
+      const double inflection =
+          euclid < params.close_distance_m ? 0.0 : angular - AngleBetweenDeg(outward(ea), -outward(eb));
+      if (params.max_behind_fraction < 1.0 && range_image && euclid >= params.close_distance_m) {
+        const double radius = 0.5 * (cylinders[ea / 2].radius_m + cylinders[eb / 2].radius_m);
+        if (GapBehindFraction(*range_image, a, outward(ea), b, outward(eb), radius,
+                              params.behind_tolerance_m) > params.max_behind_fraction) {
+          ++st.rejected_behind;
+          continue;
+        }
+      }
+      pairs.push_back({euclid + params.angle_weight_m_per_deg * angular +
+                           params.inflection_weight_m_per_deg * std::max(0.0, inflection),
+                       euclid, ea, eb});
     }
   }
   std::stable_sort(pairs.begin(), pairs.end(),

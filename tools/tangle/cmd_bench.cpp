@@ -228,6 +228,7 @@ std::unique_ptr<Pipeline> PipelineForHeight(const std::string& name, double came
   PaperParams params;
   params.filter.min_depth_m = camera_height_m - 0.45;
   params.filter.max_depth_m = camera_height_m + 0.10;
+  params.filter.window_floor_depth_m = 0;  // the window above, not moved again from the cloud
   const auto file = std::filesystem::temp_directory_path() /
                     ("tangle_bench_params_" + std::to_string(::getpid()) + ".json");
   WriteFileAtomic(file, PaperParamsToJsonText(params));

@@ -23,6 +23,8 @@ struct FilteredCloud {
   std::vector<std::pair<std::string, int>> counts;
   /// Wall time of each step [s], same names and order as `counts` (without "input").
   std::vector<std::pair<std::string, double>> step_seconds;
+  /// [m] The pass-through window used (FilterParams::window_floor_depth_m moves it).
+  double min_depth_m = 0, max_depth_m = 0;
   /// Bin-bottom plane n·p + d = 0 (n unit) and its inlier count; zero when not removed.
   Eigen::Vector4d plane = Eigen::Vector4d::Zero();
   int plane_inliers = 0;

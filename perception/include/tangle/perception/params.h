@@ -17,6 +17,13 @@ struct FilterParams {
   /// 10 cm below its bottom (the table or floor under the bin).
   double min_depth_m = 0.40;  ///< [m]
   double max_depth_m = 0.95;  ///< [m]
+  /// The window follows the scene: [min_depth_m, max_depth_m] is meant for a bin floor at
+  /// this depth and moves by the scene's floor depth minus it, so it keeps 0.45 m above the
+  /// floor and 0.10 m below it at any sensor height, as the paper's does at 0.85 m. The
+  /// floor depth is the bin model's (its floor plane on the optical axis) when one is given,
+  /// else the 99.5 % quantile of the cloud's depths (the floor, or with a hidden floor the
+  /// deepest tubes; outliers are 2e-4 of the pixels). 0 = the fixed window.
+  double window_floor_depth_m = 0.85;  ///< [m]
   /// First random sampler: fixed number of points (paper: "a fixed amount", no value).
   /// 200 k of the ~2.3 M Zivid points keeps ~1.2 mm spacing on a 0.55 x 0.37 m bin, ten
   /// points across a tube's 25 mm diameter after the later filters.
@@ -125,6 +132,21 @@ struct JoiningParams {
   /// inflection (an arc, a straight run and an arc) the gap's chord lies between the two
   /// tangents, so the sum equals the turn; two tubes crossing in a dense pile give an S.
   double max_inflection_rad = 3.14159265358979323846;  ///< [rad]
+  /// Not in the paper (0 = off): a pair's sort key also grows by this much per degree of
+  /// inflection (the angle sum above the turn), so that a smooth continuation is united
+  /// before an S of the same length and angle. Curvature continuity as a preference, where
+  /// max_inflection_rad is a hard limit.
+  double inflection_weight_m_per_deg = 0.0;  ///< [m/°]
+  /// Not in the paper (1 = off): occlusion evidence along the gap. The bridge a join implies
+  /// (the curve tangent to both ends, GapBehindFraction) is sampled; where the range image
+  /// shows a surface more than behind_tolerance_m behind the top of the predicted tube, the
+  /// sensor looked through the gap, so the tube is not there. A pair with more than this
+  /// fraction of such samples is not joined. Samples covered by something in front (an
+  /// occluding tube) or matching the predicted tube are consistent with a join.
+  double max_behind_fraction = 1.0;  ///< [-]
+  /// Half the paper's tube radius (the evaluation's lies-on tolerance): covers the curve's
+  /// deviation from a bend (< 1 mm), the end directions' error and the depth noise.
+  double behind_tolerance_m = 0.00625;  ///< [m]
 
   void Validate() const;
 };

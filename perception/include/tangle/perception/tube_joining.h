@@ -63,6 +63,15 @@ double AngularDistanceDeg(const Vec3& a, const Vec3& a_out, const Vec3& b, const
 /// than the deeper end point.
 bool GapIsCovered(const RangeImage& image, const Vec3& a, const Vec3& b, double radius_m);
 
+/// Occlusion evidence of a join from end point a (outward direction a_out) to b (b_out):
+/// the fraction of samples (about every 2 mm, ends excluded) of the cubic Hermite curve from
+/// a to b, tangent to a_out at a and to -b_out at b (the bridge the organized pipeline fills
+/// in), where the range image shows a surface deeper than the predicted tube's top
+/// (sample depth - radius_m) by more than tolerance_m. Pixels without a depth count as no
+/// evidence either way. 0 when nothing projects.
+double GapBehindFraction(const RangeImage& image, const Vec3& a, const Vec3& a_out,
+                         const Vec3& b, const Vec3& b_out, double radius_m, double tolerance_m);
+
 /// One joined tube: cylinder indices in chain order; reversed[i] means cylinder i runs from
 /// its end1 to its end0 along the chain.
 struct JoinedTube {
@@ -79,6 +88,7 @@ struct JoiningStats {
   int rejected_length = 0;
   int rejected_visibility = 0;
   int rejected_inflection = 0;    ///< not candidates: S-shaped (JoiningParams::max_inflection_rad)
+  int rejected_behind = 0;        ///< not candidates: gap seen empty (max_behind_fraction)
 };
 
 /// Greedy joining. `range_image` may be null only when params.visibility is false. Tubes are
