@@ -100,13 +100,48 @@ OrganizedGrid BuildGrid(const Cloud& cloud, const OrganizedGridParams& params) {
   g.state.assign(n, CellState::kEmpty);
   const float zmin = static_cast<float>(params.min_depth_m);
   const float zmax = static_cast<float>(params.max_depth_m);
+  constexpr int kMaxBlockHalf = 4;  // 9 x 9 pixels at most
+  const int k = params.block_average ? std::min((stride - 1) / 2, kMaxBlockHalf) : 0;
+  const float gate = static_cast<float>(params.block_gate_m);
   for (int cell = 0; cell < static_cast<int>(n); ++cell) {
-    const Vec3f& p = cloud.points[g.InputIndex(cell)];
-    if (p.allFinite() && p.z() >= zmin && p.z() <= zmax) {
+    const std::size_t centre = g.InputIndex(cell);
+    const Vec3f& p = cloud.points[centre];
+    if (!(p.allFinite() && p.z() >= zmin && p.z() <= zmax)) continue;
+    g.state[cell] = CellState::kPending;
+    ++g.finite_cells;
+    if (k == 0) {
       g.points[cell] = p;
-      g.state[cell] = CellState::kPending;
-      ++g.finite_cells;
+      continue;
     }
+    // The block's measured pixels, their median depth, and the mean of those near it.
+    const int u0 = static_cast<int>(centre % cloud.width), v0 = static_cast<int>(centre / cloud.width);
+    Vec3f block[(2 * kMaxBlockHalf + 1) * (2 * kMaxBlockHalf + 1)];
+    float depth[(2 * kMaxBlockHalf + 1) * (2 * kMaxBlockHalf + 1)];
+    int m = 0;
+    for (int dv = -k; dv <= k; ++dv) {
+      const int v = v0 + dv;
+      if (v < 0 || v >= cloud.height) continue;
+      for (int du = -k; du <= k; ++du) {
+        const int u = u0 + du;
+        if (u < 0 || u >= cloud.width) continue;
+        const Vec3f& q = cloud.points[static_cast<std::size_t>(v) * cloud.width + u];
+        if (!q.allFinite()) continue;
+        block[m] = q;
+        depth[m] = q.z();
+        ++m;
+      }
+    }
+    std::nth_element(depth, depth + m / 2, depth + m);
+    const float median = depth[m / 2];
+    Vec3f sum = Vec3f::Zero();
+    int used = 0;
+    for (int i = 0; i < m; ++i) {
+      if (std::abs(block[i].z() - median) <= gate) {
+        sum += block[i];
+        ++used;
+      }
+    }
+    g.points[cell] = used > 0 ? Vec3f(sum / static_cast<float>(used)) : p;
   }
   if (g.finite_cells == 0) {
     throw InputError("BuildGrid: no finite point with depth in [" + std::to_string(zmin) + ", " +

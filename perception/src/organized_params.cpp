@@ -33,6 +33,7 @@ void OrganizedGridParams::Validate() const {
                "must be > grid.min_depth_m = " + Num(min_depth_m));
   }
   check.Positive("grid.normal_half_window", normal_half_window);
+  check.Positive("grid.block_gate_m", block_gate_m);
   check.Positive("grid.neighbor_distance_m", neighbor_distance_m);
   check.NonNegative("grid.min_neighbors", min_neighbors);
   const int window = (2 * normal_half_window + 1) * (2 * normal_half_window + 1) - 1;
@@ -130,6 +131,8 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("target_spacing_m", p.grid.target_spacing_m);
     g.Get("min_depth_m", p.grid.min_depth_m);
     g.Get("max_depth_m", p.grid.max_depth_m);
+    g.Get("block_average", p.grid.block_average);
+    g.Get("block_gate_m", p.grid.block_gate_m);
     g.Get("normal_half_window", p.grid.normal_half_window);
     g.Get("neighbor_distance_m", p.grid.neighbor_distance_m);
     g.Get("min_neighbors", p.grid.min_neighbors);
@@ -188,6 +191,9 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("visibility", p.joining.paper.visibility);
     g.Get("visibility_radius_m", p.joining.paper.visibility_radius_m);
     g.GetDegrees("max_inflection_deg", p.joining.paper.max_inflection_rad);
+    g.Get("inflection_weight_m_per_deg", p.joining.paper.inflection_weight_m_per_deg);
+    g.Get("max_behind_fraction", p.joining.paper.max_behind_fraction);
+    g.Get("behind_tolerance_m", p.joining.paper.behind_tolerance_m);
     g.Get("missing_pixels_cover", p.joining.missing_pixels_cover);
     g.Get("bridge_max_gap_m", p.joining.bridge_max_gap_m);
     g.Get("bridge_min_gap_m", p.joining.bridge_min_gap_m);
@@ -231,6 +237,8 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                {"target_spacing_m", p.grid.target_spacing_m},
                {"min_depth_m", p.grid.min_depth_m},
                {"max_depth_m", p.grid.max_depth_m},
+               {"block_average", p.grid.block_average},
+               {"block_gate_m", p.grid.block_gate_m},
                {"normal_half_window", p.grid.normal_half_window},
                {"neighbor_distance_m", p.grid.neighbor_distance_m},
                {"min_neighbors", p.grid.min_neighbors}};
@@ -273,6 +281,9 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"visibility", p.joining.paper.visibility},
                   {"visibility_radius_m", p.joining.paper.visibility_radius_m},
                   {"max_inflection_deg", detail::RoundedDegrees(p.joining.paper.max_inflection_rad)},
+                  {"inflection_weight_m_per_deg", p.joining.paper.inflection_weight_m_per_deg},
+                  {"max_behind_fraction", p.joining.paper.max_behind_fraction},
+                  {"behind_tolerance_m", p.joining.paper.behind_tolerance_m},
                   {"missing_pixels_cover", p.joining.missing_pixels_cover},
                   {"bridge_max_gap_m", p.joining.bridge_max_gap_m},
                   {"bridge_min_gap_m", p.joining.bridge_min_gap_m},

@@ -26,6 +26,18 @@ struct OrganizedGridParams {
   /// (nearer than 0.3 m, beyond 3 m), and the same parameters serve any sensor height.
   double min_depth_m = 0.30;  ///< [m]
   double max_depth_m = 3.00;  ///< [m]
+  /// A cell's point is the mean of the measured pixels of the (2k+1)^2 block around its
+  /// pixel, k = (stride - 1) / 2 (3 x 3 for stride 3 or 4; none for stride 1), that lie
+  /// within block_gate_m of the block's median depth, instead of its one pixel. Averaging 9
+  /// pixels divides the depth noise by 3: the normals' window then sees a third of the noise,
+  /// and its curvature (lambda0 / sum, ~ sigma^2 / (2 x 2.5 mm^2) for the 5 x 5 window) stays
+  /// under curvature_threshold up to 3x the noise it did (the noise sweep's cliff between 3x
+  /// and 5x the Zivid's sigma was the curvature of single pixels crossing 0.05). The gate
+  /// keeps the other side of a depth jump (>= 12 mm at an occlusion) and flying pixels out:
+  /// 6 mm = 4 sigma of 10x the Zivid's noise at 0.85 m, and a 75° flank changes depth by
+  /// 4.7 mm across a 3 x 3 block. false = the centre pixel alone.
+  bool block_average = true;
+  double block_gate_m = 0.006;  ///< [m]
   /// Normals: covariance of the cells in a (2h+1)^2 window. h = 2 spans +-2.5 mm at 0.85 m,
   /// about the paper's 3 mm normal radius; the patch bends 0.25 mm on a 12.5 mm tube.
   int normal_half_window = 2;
@@ -144,10 +156,17 @@ struct OrganizedJoiningParams {
   /// most wrong joins link two crossing tubes by an S, and 15° gave 40 instead of 35 of 90
   /// correct on the 30-tube full-bin scenes of --seed 1, but 197 instead of 199 of 208 on
   /// paper-bin scenes of 7-10 tubes (a bent tube with two opposite bends is an S too).
+  /// inflection_weight_m_per_deg = 0.002: an S pays 2 mm of sort key per degree of
+  /// inflection, so a smooth continuation of similar length wins (a 30° S: 6 cm). On the
+  /// full-bin scenes of --seed 1 (3 per count) 35 -> 40 of 90 correct at 30 tubes and
+  /// 30 -> 38 of 117 at 40, while 18 paper-bin scenes of 8-10 tubes (seeds not in the bench)
+  /// stayed at 152 of 162 (the hard 15° limit: 150). 0.005 gave 41 and 37; see
+  /// docs/full_bins.md.
   JoiningParams paper = [] {
     JoiningParams p;
     p.max_distance_m = 0.20;
     p.max_angle_rad = 120.0 * 3.14159265358979323846 / 180.0;
+    p.inflection_weight_m_per_deg = 0.002;
     return p;
   }();
   /// Visibility: a pixel the sensor did not measure (projector shadow, grazing dropout) cannot
