@@ -250,6 +250,10 @@ Work RemoveBin(const Work& w, const BinModel& bin, const FilterParams& p, Filter
 
 // Quantile of the finite depths taken as the floor's when no bin model is given.
 constexpr double kFloorDepthQuantile = 0.995;
+// A floor farther than this is not a bin under a structured-light sensor (the Zivid's range
+// ends at 3 m), but most likely a cloud in millimetres: the fixed window then applies, and
+// its "no point in the depth range" error says so.
+constexpr double kMaxFloorDepth_m = 3.0;
 
 // The pass-through window, moved with the scene's floor depth (FilterParams::
 // window_floor_depth_m).
@@ -271,7 +275,7 @@ std::pair<double, double> DepthWindow(const Cloud& cloud, const FilterParams& p,
       floor_depth_m = z[k];
     }
   }
-  if (!(floor_depth_m > 0) || !std::isfinite(floor_depth_m)) return {p.min_depth_m, p.max_depth_m};
+  if (!(floor_depth_m > 0) || !(floor_depth_m <= kMaxFloorDepth_m)) return {p.min_depth_m, p.max_depth_m};
   const double shift = floor_depth_m - p.window_floor_depth_m;
   return {std::max(0.0, p.min_depth_m + shift), p.max_depth_m + shift};
 }

@@ -124,6 +124,29 @@ TEST(FilterCloud, BadInput) {
   }
 }
 
+TEST(FilterCloud, DepthWindowFollowsTheFloor) {
+  // A full bin's camera: the floor 1.22 m away, outside the paper's fixed [0.40, 0.95] m.
+  AnalyticScene scene = SmallScene(206);
+  scene.floor_depth_m = 1.22;
+  scene.tubes[0].nodes = {scene.AboveFloor(-0.2, -0.03, kTubeRadius_m),
+                          scene.AboveFloor(0.2, 0.03, kTubeRadius_m)};
+  const Cloud cloud = RenderAnalyticCloud(scene);
+  FilterParams fixed = SmallFilterParams();
+  fixed.window_floor_depth_m = 0;
+  EXPECT_THROW(FilterCloud(cloud, fixed, 1), InputError);
+  // Moved by the cloud's floor depth (its 99.5 % depth quantile): [0.77, 1.32] m.
+  const FilteredCloud f = FilterCloud(cloud, SmallFilterParams(), 1);
+  EXPECT_NEAR(f.min_depth_m, 1.22 - 0.45, 0.005);
+  EXPECT_NEAR(f.max_depth_m, 1.22 + 0.10, 0.005);
+  int tube_points = 0;
+  for (const int k : f.input_indices) tube_points += cloud.labels[k] == 2;
+  EXPECT_GT(tube_points, 0.9 * static_cast<int>(f.size()));
+  // The paper's own camera height leaves the window where the paper has it.
+  const FilteredCloud paper = FilterCloud(RenderAnalyticCloud(SmallScene(207)), SmallFilterParams(), 1);
+  EXPECT_NEAR(paper.min_depth_m, 0.40, 0.005);
+  EXPECT_NEAR(paper.max_depth_m, 0.95, 0.005);
+}
+
 TEST(FilterCloud, NoFloorInViewRemovesNoTubePoints) {
   AnalyticScene scene = SmallScene(205);
   scene.floor = false;  // tubes only, as a cloud cropped to the tubes would be

@@ -127,6 +127,36 @@ TEST(OrganizedGrid, FloorOnlyGivesFlatNormalsAndIsRemoved) {
   EXPECT_EQ(floor.removed_cells, grid.finite_cells);
 }
 
+TEST(OrganizedGrid, BlockMeanDividesTheDepthNoise) {
+  // Stride 4: each cell is the mean of its 3 x 3 pixel block, so the depth noise of a floor
+  // falls by sqrt(9) = 3 (independent pixel noise). 1 mm noise, 36,000 cells: the std
+  // estimates are good to 0.5 %; 5 % is ten times that.
+  constexpr double kRatioTolerance = 0.05;
+  AnalyticScene scene = HalfZividScene(208);
+  scene.noise_sigma_m = 0.001;
+  const Cloud cloud = RenderAnalyticCloud(scene);
+  auto depth_std = [&](bool block_average) {
+    OrganizedGridParams p = HalfParams().grid;
+    p.stride_px = 4;
+    p.block_average = block_average;
+    const OrganizedGrid grid = BuildGrid(cloud, p);
+    double sum = 0, sq = 0;
+    int n = 0;
+    for (const Vec3f& q : grid.points) {
+      if (!q.allFinite()) continue;
+      const double d = q.z() - scene.floor_depth_m;
+      sum += d;
+      sq += d * d;
+      ++n;
+    }
+    EXPECT_GT(n, 30000);
+    return std::sqrt(sq / n - (sum / n) * (sum / n));
+  };
+  const double single = depth_std(false), mean = depth_std(true);
+  EXPECT_NEAR(single, 0.001, 0.001 * kRatioTolerance);
+  EXPECT_NEAR(mean / single, 1.0 / 3.0, kRatioTolerance / 3.0);
+}
+
 TEST(OrganizedGrid, AutomaticStrideKeepsTheCellSpacing) {
   // Half the Zivid's focal length at 0.85 m: 0.62 mm per pixel, so 2 px per 1.25 mm cell;
   // the same camera 2 m above the floor: 1.47 mm per pixel, so every pixel.

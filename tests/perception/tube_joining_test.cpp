@@ -155,6 +155,64 @@ TEST(JoinTubes, VisibilityConstraint) {
   EXPECT_EQ(JoinTubes(c, &floor_only, p).size(), 2u);
 }
 
+TEST(JoinTubes, InflectionWeightPrefersTheSmoothContinuation) {
+  // Piece A ends at x = 0.1 heading +x. B continues it smoothly 6 cm away with a 30° turn (the
+  // chord from A's end halves the turn, so angle sum = turn: no inflection); C is an S 3.2 cm
+  // away: 1 cm sideways but parallel to A (angle sum 36.9°, turn 0). The paper's key
+  // (e + 0.001 angle) takes C (0.032 + 0.037 = 0.068) before B (0.06 + 0.03 = 0.09); 2 mm per
+  // degree of inflection adds 0.074 to C and nothing to B.
+  const double turn = 30.0 * 3.14159265358979323846 / 180.0;
+  const Vec3 a_end = P(0.1, 0);
+  const Vec3 dir_b(std::cos(turn), -std::sin(turn), 0);
+  const Vec3 b0 = a_end + 0.06 * Vec3(std::cos(turn / 2), -std::sin(turn / 2), 0);
+  const Cylinder a = MakeCylinder(P(0, 0), a_end);
+  const Cylinder b = MakeCylinder(b0, b0 + 0.1 * dir_b);
+  const Cylinder c = MakeCylinder(P(0.13, 0.01), P(0.23, 0.01));
+  JoiningParams p;
+  p.visibility = false;
+  const auto paper = JoinTubes({a, b, c}, nullptr, p);
+  ASSERT_EQ(paper.size(), 2u);
+  EXPECT_EQ(paper[0].cylinders, (std::vector<int>{0, 2}));  // the S wins the paper's key
+  p.inflection_weight_m_per_deg = 0.002;
+  const auto weighted = JoinTubes({a, b, c}, nullptr, p);
+  ASSERT_EQ(weighted.size(), 2u);
+  EXPECT_EQ(weighted[0].cylinders, (std::vector<int>{0, 1}));
+}
+
+TEST(GapBehindFraction, EmptyGapIsBehindAnOccludedOneIsNot) {
+  const Vec3 a = P(-0.02, 0), b = P(0.02, 0);
+  const Vec3 out_a(1, 0, 0), out_b(-1, 0, 0);
+  constexpr double kTolerance_m = 0.00625;
+  // A floor 5 cm behind the axes, seen through the gap: every sample is behind.
+  PinholeProjection proj = SurfaceImage(-0.1, 0.1).projection();
+  std::vector<Vec3f> floor_pts;
+  for (double x = -0.05; x <= 0.05; x += 0.0005) {
+    for (double y = -0.01; y <= 0.01; y += 0.0005) floor_pts.emplace_back(x, y, kDepth_m + 0.05);
+  }
+  const RangeImage floor_only(proj, floor_pts);
+  EXPECT_DOUBLE_EQ(GapBehindFraction(floor_only, a, out_a, b, out_b, kRadius_m, kTolerance_m), 1.0);
+  // An occluding surface 1 cm in front of the axes: nothing behind.
+  const RangeImage covered = SurfaceImage(-0.1, 0.1);
+  EXPECT_DOUBLE_EQ(GapBehindFraction(covered, a, out_a, b, out_b, kRadius_m, kTolerance_m), 0.0);
+  // The tube itself seen in the gap (its top at axis depth - radius): consistent, not behind.
+  std::vector<Vec3f> top;
+  for (double x = -0.05; x <= 0.05; x += 0.0005) top.emplace_back(x, 0.0, kDepth_m - kRadius_m);
+  const RangeImage tube_top(proj, top);
+  EXPECT_DOUBLE_EQ(GapBehindFraction(tube_top, a, out_a, b, out_b, kRadius_m, kTolerance_m), 0.0);
+  // Nothing measured: no evidence.
+  const RangeImage empty(proj, {});
+  EXPECT_DOUBLE_EQ(GapBehindFraction(empty, a, out_a, b, out_b, kRadius_m, kTolerance_m), 0.0);
+  // As a constraint: the floor gap is not joined, the covered one is.
+  const std::vector<Cylinder> c = {MakeCylinder(P(-0.12, 0), a), MakeCylinder(b, P(0.12, 0))};
+  JoiningParams p;
+  p.visibility = false;
+  p.max_behind_fraction = 0.05;
+  JoiningStats st;
+  EXPECT_EQ(JoinTubes(c, &floor_only, p, &st).size(), 2u);
+  EXPECT_EQ(st.rejected_behind, 1);
+  EXPECT_EQ(JoinTubes(c, &covered, p).size(), 1u);
+}
+
 TEST(JoinTubes, EndsAlreadyJoinedAreNotReused) {
   // A T: the arms' facing ends are 1 cm apart, the stem's end 1.1 cm from the left arm's.
   const std::vector<Cylinder> c = {MakeCylinder(P(-0.105, 0), P(-0.005, 0)),

@@ -22,7 +22,8 @@ struct FilterParams {
   /// floor and 0.10 m below it at any sensor height, as the paper's does at 0.85 m. The
   /// floor depth is the bin model's (its floor plane on the optical axis) when one is given,
   /// else the 99.5 % quantile of the cloud's depths (the floor, or with a hidden floor the
-  /// deepest tubes; outliers are 2e-4 of the pixels). 0 = the fixed window.
+  /// deepest tubes; outliers are 2e-4 of the pixels). 0 = the fixed window; so is a floor
+  /// beyond 3 m (most likely a cloud in millimetres, which the depth error then names).
   double window_floor_depth_m = 0.85;  ///< [m]
   /// First random sampler: fixed number of points (paper: "a fixed amount", no value).
   /// 200 k of the ~2.3 M Zivid points keeps ~1.2 mm spacing on a 0.55 x 0.37 m bin, ten
