@@ -10,7 +10,8 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
-#include "tangle/perception/analytic_cloud.h"
+#include "../scenes/test_util.h"
+#include "support/analytic_cloud.h"
 #include "tangle/perception/filtering.h"
 #include "tangle/perception/paper_pipeline.h"
 #include "tangle/scenes/error.h"
@@ -189,8 +190,7 @@ TEST(PaperPipeline, MillimetreCloudWithNansGivesTheSameTubes) {
       pcd.points[i] = pcl::PointXYZ(p.x(), p.y(), p.z());
     }
   }
-  const auto dir = std::filesystem::temp_directory_path() / "tangle_perception_units_test";
-  std::filesystem::create_directories(dir);
+  const test::TempDir dir;
   const auto path = dir / "cloud_mm.pcd";
   ASSERT_EQ(pcl::io::savePCDFileBinary(path.string(), pcd), 0);
   Cloud holes_m = cloud_m;
@@ -219,7 +219,6 @@ TEST(PaperPipeline, MillimetreCloudWithNansGivesTheSameTubes) {
       }
     }
   }
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
