@@ -17,12 +17,13 @@ double Share(int part, int whole) { return whole > 0 ? static_cast<double>(part)
 
 TEST(FullBinAccuracy, TwentyTubesOrganized) {
   const CountResult r = RunCount("organized", 20, "full_bin");
-  // Measured (seeds 101/202/303): 11, 12, 10 of 20 correct (33 of 60,
-  // 0.550), pickable 8 of 9, 9 of 10, 10 of 10 (27 of 29, 0.931), micro-recall 0.882, 0.896,
-  // 0.955 (mean 0.911). Margins: one tube of one scene (1/60, 1/29), 0.02 micro-recall.
-  constexpr double kMinCorrectShare = 0.53;
-  constexpr double kMinPickableShare = 0.89;
-  constexpr double kMinMicroRecall = 0.89;
+  // Measured (seeds 101/202/303, inflection weight and block mean): 11, 13, 12 of 20 correct
+  // (36 of 60, 0.600), pickable 8 of 9, 10 of 10, 10 of 10 (28 of 29, 0.966), micro-recall
+  // 0.900, 0.935, 0.964 (mean 0.933). Margins: one tube of one scene (1/60, 1/29), 0.02
+  // micro-recall.
+  constexpr double kMinCorrectShare = 0.58;
+  constexpr double kMinPickableShare = 0.93;
+  constexpr double kMinMicroRecall = 0.91;
   EXPECT_GE(Share(r.correct, r.visible), kMinCorrectShare);
   EXPECT_GE(Share(r.pickable_correct, r.pickable), kMinPickableShare);
   EXPECT_GE(r.mean_micro_recall, kMinMicroRecall);
@@ -30,12 +31,13 @@ TEST(FullBinAccuracy, TwentyTubesOrganized) {
 
 TEST(FullBinAccuracy, ThirtyTubesOrganized) {
   const CountResult r = RunCount("organized", 30, "full_bin");
-  // Measured (seeds 101/202/303): 15, 13, 9 of 30 correct (37 of 90,
-  // 0.411), pickable 10 of 10, 11 of 11, 7 of 10 (28 of 31, 0.903), micro-recall 0.925, 0.899,
-  // 0.860 (mean 0.895). Margins: one tube of one scene (1/90, 1/31), 0.02 micro-recall.
-  constexpr double kMinCorrectShare = 0.39;
-  constexpr double kMinPickableShare = 0.87;
-  constexpr double kMinMicroRecall = 0.87;
+  // Measured (seeds 101/202/303, inflection weight and block mean): 13, 15, 12 of 30 correct
+  // (40 of 90, 0.444), pickable 10 of 10, 11 of 11, 9 of 10 (30 of 31, 0.968), micro-recall
+  // 0.915, 0.929, 0.905 (mean 0.916). Margins: one tube of one scene (1/90, 1/31), 0.02
+  // micro-recall.
+  constexpr double kMinCorrectShare = 0.43;
+  constexpr double kMinPickableShare = 0.93;
+  constexpr double kMinMicroRecall = 0.89;
   EXPECT_GE(Share(r.correct, r.visible), kMinCorrectShare);
   EXPECT_GE(Share(r.pickable_correct, r.pickable), kMinPickableShare);
   EXPECT_GE(r.mean_micro_recall, kMinMicroRecall);
