@@ -181,6 +181,63 @@ Cylinder ReadCylinder(const Reader& r, const nlohmann::json& cj, const std::stri
   return c;
 }
 
+// The graph of a format-2 tube (nodes, pieces, branch_points; all optional together, absent
+// = a chain). Format 1 has none of them.
+void ReadGraph(const Reader& r, const nlohmann::json& tj, const std::string& tp, int version,
+               double to_m, PerceivedTube* tube) {
+  if (!tj.is_object()) return;
+  const bool has_nodes = tj.contains("nodes"), has_pieces = tj.contains("pieces");
+  const bool has_branch = tj.contains("branch_points");
+  if (!has_nodes && !has_pieces && !has_branch) return;
+  const char* key = has_nodes ? "nodes" : has_pieces ? "pieces" : "branch_points";
+  if (version < kTubesFormatVersion) {
+    r.Fail(tp + "/" + key, "(present)",
+           "a tube graph needs format_version " + std::to_string(kTubesFormatVersion));
+  }
+  if (!has_nodes || !has_pieces) {
+    r.Fail(tp + (has_nodes ? "/pieces" : "/nodes"), "(missing)", "nodes and pieces come together");
+  }
+  const auto& nodes = tj["nodes"];
+  if (!nodes.is_array()) r.Fail(tp + "/nodes", nodes.dump().substr(0, 80), "expected an array");
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    const std::string np = tp + "/nodes/" + std::to_string(i);
+    const auto& nj = nodes[i];
+    if (!nj.is_array() || nj.size() != 3) r.Fail(np, nj.dump().substr(0, 80), "expected [x, y, z]");
+    Vec3 v;
+    for (int k = 0; k < 3; ++k) {
+      if (!nj[k].is_number() || !std::isfinite(nj[k].get<double>())) {
+        r.Fail(np, nj.dump(), "expected three finite numbers");
+      }
+      v[k] = nj[k].get<double>() * to_m;
+    }
+    if (!(v.cwiseAbs().maxCoeff() <= kMaxCoordinate_m)) {
+      r.Fail(np, nj.dump(),
+             "expected coordinates within +-" + Num(kMaxCoordinate_m) + " m (limits.h)");
+    }
+    tube->nodes.push_back(v);
+  }
+  const auto& pieces = tj["pieces"];
+  if (!pieces.is_array()) r.Fail(tp + "/pieces", pieces.dump().substr(0, 80), "expected an array");
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const std::string pp = tp + "/pieces/" + std::to_string(i);
+    const std::vector<int> ends = r.Indices(pieces[i], pp);
+    if (ends.size() != 2) r.Fail(pp, pieces[i].dump(), "expected [node of end0, node of end1]");
+    tube->piece_nodes.push_back({ends[0], ends[1]});
+  }
+  const std::string problem = GraphProblem(*tube);
+  if (!problem.empty()) r.Fail(tp + "/pieces", pieces.dump().substr(0, 80), problem);
+  if (has_branch) {
+    const std::vector<int> given = r.Indices(tj["branch_points"], tp + "/branch_points");
+    TubeGraph g;
+    g.nodes = tube->nodes;
+    g.piece_nodes = tube->piece_nodes;
+    if (given != g.BranchPoints()) {
+      r.Fail(tp + "/branch_points", tj["branch_points"].dump().substr(0, 80),
+             "expected the nodes of degree >= 3 in index order");
+    }
+  }
+}
+
 }  // namespace
 
 std::string TubesToJsonText(const PerceptionResult& result, const std::string& params_json_text) {
@@ -219,7 +276,17 @@ std::string TubesToJsonText(const PerceptionResult& result, const std::string& p
                       {"end1", VecJson(c.end1)},
                       {"inlier_count", c.inlier_count}});
     }
-    tubes.push_back({{"length_m", t.length_m}, {"cylinders", cyls}, {"point_indices", t.point_indices}});
+    const TubeGraph g = GraphOf(t);
+    Json nodes = Json::array();
+    for (const Vec3& n : g.nodes) nodes.push_back(VecJson(n));
+    Json pieces = Json::array();
+    for (const auto& p : g.piece_nodes) pieces.push_back({p[0], p[1]});
+    tubes.push_back({{"length_m", t.length_m},
+                     {"cylinders", cyls},
+                     {"nodes", nodes},
+                     {"pieces", pieces},
+                     {"branch_points", g.BranchPoints()},
+                     {"point_indices", t.point_indices}});
   }
   root["tubes"] = tubes;
   root["segments"] = result.segments;
@@ -243,8 +310,10 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
   }
   const Reader r(source_name);
   const int version = r.Int(root, "", "format_version", 0);
-  if (version != kTubesFormatVersion) {
-    r.Fail("/format_version", std::to_string(version), "expected " + std::to_string(kTubesFormatVersion));
+  if (version != kTubesFormatVersion && version != kTubesChainFormatVersion) {
+    r.Fail("/format_version", std::to_string(version),
+           "expected " + std::to_string(kTubesChainFormatVersion) + " (chains) or " +
+               std::to_string(kTubesFormatVersion) + " (graphs)");
   }
   PerceptionResult out;
   double to_m = 1.0;  // coordinates and unsuffixed lengths are in the declared units
@@ -317,6 +386,7 @@ PerceptionResult TubesFromJsonText(const std::string& text, const std::string& s
     } else {
       tube.length_m = ChainLength(tube.cylinders);
     }
+    ReadGraph(r, tj, tp, version, to_m, &tube);
     if (tj.contains("point_indices")) tube.point_indices = r.Indices(tj["point_indices"], tp + "/point_indices");
     out.tubes.push_back(std::move(tube));
   }

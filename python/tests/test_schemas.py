@@ -44,7 +44,9 @@ def test_documented_examples_are_valid_and_accepted(cli_scene_dir, tmp_path):
 
 
 @pytest.mark.parametrize("doc", [
-    {"format_version": 2, "tubes": []},
+    {"format_version": 3, "tubes": []},
+    {"format_version": 1, "tubes": [{"cylinders": [], "nodes": [], "pieces": []}]},
+    {"format_version": 2, "tubes": [{"cylinders": [], "nodes": [[0, 0, 1]]}]},
     {"format_version": 1},
     {"format_version": 1, "tubes": [{"cylinders": [{"end0": [0, 0, 1], "end1": [0, 1, 1]}]}]},
     {"format_version": 1, "tubes": [{"cylinders": [{"radius_m": 0.01, "centre": [0, 0, 1]}]}]},

@@ -1,6 +1,9 @@
 #pragma once
-// What perception produces: tubes as ordered chains of cylinders (DESIGN §7, tubes.json).
+// What perception produces: tubes as graphs of cylinders (DESIGN §7, tubes.json; issue 16).
+// A chain (the paper's tubes, tubes.json format 1) is the graph without branch points; a
+// branched tube (Leão 2022 set C) has nodes where three or more pieces meet.
 // All coordinates in the frame of the input cloud (the camera frame for sensor clouds), metres.
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -20,8 +23,14 @@ struct Cylinder {
 };
 
 struct PerceivedTube {
-  /// Ordered along the tube; consecutive cylinders are joined end to end.
+  /// The pieces. Without a graph (nodes empty) ordered along the tube, consecutive cylinders
+  /// joined end to end (a chain, tubes.json format 1).
   std::vector<Cylinder> cylinders;
+  /// The tube as a graph (tubes.json format 2): points where pieces meet or end, and per
+  /// cylinder the nodes at its end0 and end1 (piece_nodes.size() == cylinders.size()). A
+  /// node of degree >= 3 is a branch point. Both empty: the chain above (GraphOf builds it).
+  std::vector<Vec3> nodes;
+  std::vector<std::array<int, 2>> piece_nodes;
   /// [m] sum of cylinder lengths plus the gaps between joined end points (paper §3.2).
   double length_m = 0.0;
   /// Indices into the input cloud of the points explaining this tube (cylinder inliers).
@@ -75,5 +84,26 @@ double ChainLength(const std::vector<Cylinder>& cylinders);
 /// The same cylinder with its ends swapped (end0 <-> end1, axis negated), for laying it into
 /// a chain in the direction of travel.
 Cylinder Reversed(const Cylinder& c);
+
+/// The graph of a perceived tube: its own when it has one, else that of its chain — a node at
+/// the outer end of the first and last cylinder and one at every joint (the midpoint of the
+/// two nearest end points of consecutive cylinders, so the cylinders' orientation does not
+/// matter).
+struct TubeGraph {
+  std::vector<Vec3> nodes;
+  std::vector<std::array<int, 2>> piece_nodes;  ///< per cylinder: nodes at end0, end1
+  /// Pieces meeting at each node.
+  std::vector<int> Degrees() const;
+  /// Nodes of degree >= 3, in index order.
+  std::vector<int> BranchPoints() const;
+  /// Nodes of degree 1 (free ends), in index order.
+  std::vector<int> Leaves() const;
+};
+TubeGraph GraphOf(const PerceivedTube& tube);
+
+/// Empty when `tube`'s graph is well formed (piece_nodes one per cylinder, node indices in
+/// range, no piece from a node to itself, connected, no cycle, no node without a piece;
+/// both empty is a chain and fine); else what is wrong, for an error message.
+std::string GraphProblem(const PerceivedTube& tube);
 
 }  // namespace tangle
