@@ -10,6 +10,7 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/json_reader.h"
+#include "branch_params_io.h"
 #include "param_checks.h"
 
 namespace tangle {
@@ -105,6 +106,7 @@ void OrganizedParams::Validate() const {
   growing.Validate();
   fitting.Validate();
   joining.Validate();
+  branches.Validate();
   points.Validate();
   fallback.Validate();
 }
@@ -194,6 +196,7 @@ OrganizedParams OrganizedParamsFromJsonText(const std::string& text,
     g.Get("bridge_piece_m", p.joining.bridge_piece_m);
     g.Finish();
   }
+  detail::ReadBranchParams(r, &p.branches);
   {
     detail::ObjectReader g = r.Child("points");
     g.Get("distance_m", p.points.distance_m);
@@ -277,6 +280,7 @@ std::string OrganizedParamsToJsonText(const OrganizedParams& p) {
                   {"bridge_max_gap_m", p.joining.bridge_max_gap_m},
                   {"bridge_min_gap_m", p.joining.bridge_min_gap_m},
                   {"bridge_piece_m", p.joining.bridge_piece_m}};
+  j["branches"] = detail::BranchParamsJson(p.branches);
   j["points"] = {{"distance_m", p.points.distance_m}, {"extension_m", p.points.extension_m}};
   j["fallback"] = Json::parse(PaperParamsToJsonText(p.fallback));
   return j.dump(2) + "\n";

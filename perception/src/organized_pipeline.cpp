@@ -165,6 +165,7 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, const BinMo
       tube.cylinders.push_back(oriented);
     }
   }
+  JoinBranches(&result.tubes, params_.branches, &d.branches);
   const auto t4 = Clock::now();
 
   std::vector<char> has_cylinder(d.regions.size(), 0);

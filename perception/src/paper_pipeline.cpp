@@ -59,7 +59,6 @@ PerceptionResult PaperPipeline::Run(const Cloud& cloud, const BinModel* bin,
   const RangeImage range_image(d.projection, d.filtered.points);
   const std::vector<JoinedTube> joined =
       JoinTubes(cylinders, &range_image, params_.joining, &d.joining);
-  const auto t4 = Clock::now();
 
   result.tubes.reserve(joined.size());
   for (const JoinedTube& jt : joined) {
@@ -75,6 +74,8 @@ PerceptionResult PaperPipeline::Run(const Cloud& cloud, const BinModel* bin,
                              tube.point_indices.end());
     result.tubes.push_back(std::move(tube));
   }
+  JoinBranches(&result.tubes, params_.branches, &d.branches);
+  const auto t4 = Clock::now();
   result.segments.reserve(d.segments.size());
   for (const auto& seg : d.segments) {
     std::vector<int> in;

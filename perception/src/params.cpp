@@ -10,6 +10,7 @@
 
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/json_reader.h"
+#include "branch_params_io.h"
 #include "param_checks.h"
 
 namespace tangle {
@@ -90,12 +91,48 @@ void JoiningParams::Validate() const {
   check.In("joining.max_inflection_rad", max_inflection_rad, 0.0, 3.14159265358979323846, "[0, pi]");
 }
 
+void BranchParams::Validate() const {
+  check.NonNegative("branches.max_reach_m", max_reach_m);
+  check.NonNegative("branches.max_offset_m", max_offset_m);
+  check.In("branches.min_angle_rad", min_angle_rad, 0.0, 3.14159265358979323846 / 2, "[0, pi / 2]");
+  check.NonNegative("branches.min_end_clearance_m", min_end_clearance_m);
+  check.Positive("branches.max_tree_length_m", max_tree_length_m);
+  check.NonNegative("branches.node_snap_m", node_snap_m);
+}
+
+namespace detail {
+
+void ReadBranchParams(ObjectReader& top, BranchParams* b) {
+  ObjectReader r = top.Child("branches");
+  r.Get("enabled", b->enabled);
+  r.Get("max_reach_m", b->max_reach_m);
+  r.Get("max_offset_m", b->max_offset_m);
+  r.GetDegrees("min_angle_deg", b->min_angle_rad);
+  r.Get("min_end_clearance_m", b->min_end_clearance_m);
+  r.Get("max_tree_length_m", b->max_tree_length_m);
+  r.Get("node_snap_m", b->node_snap_m);
+  r.Finish();
+}
+
+nlohmann::ordered_json BranchParamsJson(const BranchParams& b) {
+  return {{"enabled", b.enabled},
+          {"max_reach_m", b.max_reach_m},
+          {"max_offset_m", b.max_offset_m},
+          {"min_angle_deg", RoundedDegrees(b.min_angle_rad)},
+          {"min_end_clearance_m", b.min_end_clearance_m},
+          {"max_tree_length_m", b.max_tree_length_m},
+          {"node_snap_m", b.node_snap_m}};
+}
+
+}  // namespace detail
+
 void PaperParams::Validate() const {
   check.NonNegative("threads", threads);
   filter.Validate();
   segmentation.Validate();
   fitting.Validate();
   joining.Validate();
+  branches.Validate();
 }
 
 PaperParams PaperParamsFromJsonText(const std::string& text, const std::string& source_name) {
@@ -175,6 +212,7 @@ PaperParams PaperParamsFromJsonText(const std::string& text, const std::string& 
     r.Get("visibility_radius_m", jp.visibility_radius_m);
     r.Finish();
   }
+  detail::ReadBranchParams(top, &p.branches);
   top.Finish();
   try {
     p.Validate();
@@ -238,6 +276,7 @@ std::string PaperParamsToJsonText(const PaperParams& p) {
                      {"max_tube_length_m", j.max_tube_length_m},
                      {"visibility", j.visibility},
                      {"visibility_radius_m", j.visibility_radius_m}};
+  root["branches"] = detail::BranchParamsJson(p.branches);
   return root.dump(2) + "\n";
 }
 

@@ -187,6 +187,8 @@ struct OrganizedParams {
   OrganizedGrowingParams growing;
   OrganizedFitParams fitting;
   OrganizedJoiningParams joining;
+  /// Branch joining after the chains and their bridges (params.h, branch_joining.h).
+  BranchParams branches;
   OrganizedPointParams points;
   /// For clouds that are not organized: the paper's pipeline with these parameters.
   PaperParams fallback;

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "tangle/perception/branch_joining.h"
 #include "tangle/perception/organized_params.h"
 #include "tangle/perception/organized_stages.h"
 #include "tangle/perception/pipeline.h"
@@ -20,6 +21,7 @@ struct OrganizedDetails {
   std::vector<std::vector<int>> regions;  ///< grid cells
   std::vector<OrganizedCylinder> cylinders;
   JoiningStats joining;
+  BranchStats branches;  ///< branch joining after the chains (branch_joining.h)
   int bridge_pieces = 0;  ///< inferred cylinders added by BridgeGap over all tubes
   std::vector<int> point_owner;  ///< per input point: cylinder index or -1
 };

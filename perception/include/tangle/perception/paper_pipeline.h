@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "tangle/perception/branch_joining.h"
 #include "tangle/perception/cylinder_fitting.h"
 #include "tangle/perception/filtering.h"
 #include "tangle/perception/params.h"
@@ -20,6 +21,7 @@ struct PaperDetails {
   std::vector<FittedCylinder> cylinders;
   PinholeProjection projection;            ///< of the visibility range image
   JoiningStats joining;
+  BranchStats branches;  ///< branch joining after the chains (branch_joining.h)
 };
 
 class PaperPipeline final : public Pipeline {

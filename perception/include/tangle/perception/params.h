@@ -129,6 +129,38 @@ struct JoiningParams {
   void Validate() const;
 };
 
+/// Joining, second pass (issue 16; not in the paper, on by default): a tube's free end that
+/// meets another tube's side becomes a branch of it (branch_joining.h). At a junction of the
+/// Leão 2022 set-C trees (capsule branches leaving the trunk's centreline at 30-70°) a
+/// branch's fitted cylinder stops where its surface leaves the trunk's, so its axis, extended,
+/// meets the trunk's axis a little beyond its end. Measured on the organized pipeline's
+/// pieces of the 3 shipped C5 scenes (docs/trees.md): 0.3-10 mm from the trunk's axis, 6-36 mm
+/// beyond the end. A chain resting against another tube looks alike (its capsule end stops
+/// two radii from the other's axis); what keeps it out is the length (two 50 cm chains are
+/// longer than any tree) and the clearance from the other tube's free ends.
+struct BranchParams {
+  bool enabled = true;
+  /// [m] farthest the other axis may be beyond the free end, along the end's axis.
+  double max_reach_m = 0.035;
+  /// [m] how close the extended end axis must pass the other axis: 0.8 tube radii.
+  double max_offset_m = 0.01;
+  /// [rad] smallest angle between the end's axis and the piece it meets ("steep"; the set-C
+  /// branches leave at >= 30°, fitted directions scatter by ~10°); below it the pair is the
+  /// chain joining's business (end to end).
+  double min_angle_rad = 20.0 * 3.14159265358979323846 / 180.0;
+  /// [m] the meeting point must be this far from the other tube's free ends (else it meets
+  /// an end, not a side): 1.6 tube radii.
+  double min_end_clearance_m = 0.02;
+  /// [m] a tree longer than this is not made (Leão 2022 set C: 75 cm of centreline, plus
+  /// 10 cm margin as the paper's 60 cm for 50 cm tubes).
+  double max_tree_length_m = 0.85;
+  /// [m] a meeting point this close to a node of the piece it meets uses that node instead of
+  /// splitting the piece.
+  double node_snap_m = 0.005;
+
+  void Validate() const;
+};
+
 struct PaperParams {
   /// Master seed of the random samplers and RANSAC (each stage draws a SubSeed).
   std::uint64_t seed = 1;
@@ -138,6 +170,7 @@ struct PaperParams {
   SegmentationParams segmentation;
   FittingParams fitting;
   JoiningParams joining;
+  BranchParams branches;
 
   void Validate() const;
 };
