@@ -76,6 +76,12 @@ std::pair<Vec3, Vec3> AxisEnds(const Cylinder& c) {
 /// Free ends of a perceived chain: of the first and last cylinder, the end point farther from
 /// its neighbour, so the result does not depend on how each cylinder is oriented.
 std::vector<Vec3> ChainEnds(const PerceivedTube& tube) {
+  if (!tube.nodes.empty()) {  // a graph: its free ends are its nodes of degree 1
+    const TubeGraph g = GraphOf(tube);
+    std::vector<Vec3> ends;
+    for (const int n : g.Leaves()) ends.push_back(g.nodes[n]);
+    return ends;
+  }
   const auto& cyl = tube.cylinders;
   if (cyl.empty()) return {};
   if (cyl.size() == 1) {
@@ -371,6 +377,9 @@ void EvaluationParams::Validate(const std::string& where) const {
   if (!(correct_coverage > 0.0 && correct_coverage <= 1.0)) {
     fail("correct_coverage", correct_coverage, "in (0, 1]");
   }
+  if (!(branch_match_m >= 0.0) || !std::isfinite(branch_match_m)) {
+    fail("branch_match_m", branch_match_m, "finite and >= 0");
+  }
 }
 
 std::vector<int> MaxWeightAssignment(const std::vector<std::vector<double>>& weights) {
@@ -546,6 +555,64 @@ SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& cloud, const Percep
 }
 
 namespace {
+
+// Branch points (issue 16): true ones of degree >= 3 that are visible, perceived ones of the
+// perceived tubes' graphs, matched one-to-one nearest first within branch_match_m.
+void ScoreBranchPoints(const std::vector<TrueTube>& true_tubes, const std::vector<PointGrid>& grids,
+                       const PerceptionResult& result, const EvaluationParams& params,
+                       SceneMetrics* m) {
+  struct Point {
+    Vec3 p;
+    int tube;
+    bool visible;
+  };
+  std::vector<Point> truth_points;
+  for (int k = 0; k < static_cast<int>(true_tubes.size()); ++k) {
+    const TrueTube& tt = true_tubes[k];
+    std::vector<int> degree(tt.nodes.size(), 0);
+    for (const auto& s : tt.segments) {
+      ++degree[s[0]];
+      ++degree[s[1]];
+    }
+    const double ball_m = tt.radius_m + params.visible_margin_m;
+    for (std::size_t n = 0; n < tt.nodes.size(); ++n) {
+      if (degree[n] < 3) continue;
+      m->tubes[k].is_tree = true;
+      const bool visible =
+          grids[k].CountWithin(tt.nodes[n], ball_m, params.visible_min_points,
+                               [](const Vec3&) { return true; }) >= params.visible_min_points;
+      truth_points.push_back({tt.nodes[n], k, visible});
+      if (visible) ++m->tubes[k].branch_points_true;
+    }
+  }
+  std::vector<Vec3> perceived;
+  for (const PerceivedTube& t : result.tubes) {
+    if (t.nodes.empty()) continue;  // a chain has no branch point
+    const TubeGraph g = GraphOf(t);
+    for (const int n : g.BranchPoints()) perceived.push_back(g.nodes[n]);
+  }
+  m->perceived_branch_points = static_cast<int>(perceived.size());
+  struct Pair {
+    double d;
+    int truth, perceived;
+  };
+  std::vector<Pair> pairs;
+  for (int a = 0; a < static_cast<int>(truth_points.size()); ++a) {
+    for (int b = 0; b < static_cast<int>(perceived.size()); ++b) {
+      const double d = (truth_points[a].p - perceived[b]).norm();
+      if (d <= params.branch_match_m) pairs.push_back({d, a, b});
+    }
+  }
+  std::stable_sort(pairs.begin(), pairs.end(), [](const Pair& x, const Pair& y) { return x.d < y.d; });
+  std::vector<char> truth_used(truth_points.size(), 0), perceived_used(perceived.size(), 0);
+  for (const Pair& p : pairs) {
+    if (truth_used[p.truth] || perceived_used[p.perceived]) continue;
+    truth_used[p.truth] = perceived_used[p.perceived] = 1;
+    if (truth_points[p.truth].visible) ++m->tubes[truth_points[p.truth].tube].branch_points_found;
+  }
+  // A perceived branch point near a hidden true one (matched above) is not false either.
+  for (const char used : perceived_used) m->false_branches += used ? 0 : 1;
+}
 
 SceneMetrics EvaluateImpl(const GroundTruth& truth, const Cloud& cloud,
                           const PerceptionResult& result, const EvaluationParams& params) {
@@ -805,6 +872,8 @@ SceneMetrics EvaluateImpl(const GroundTruth& truth, const Cloud& cloud,
     }
   }
 
+  ScoreBranchPoints(true_tubes, grids, result, params, &m);
+
   // Point micro-recall: distinct perceived points by true label, matched one-to-one.
   std::vector<char> in_segment(result.segments.empty() ? 0 : cloud.size(), 0);
   for (const auto& segment : result.segments) {
@@ -866,6 +935,12 @@ SceneMetrics EvaluateImpl(const GroundTruth& truth, const Cloud& cloud,
       continue;
     }
     ++m.visible_tube_count;
+    m.branch_points_true += tm.branch_points_true;
+    m.branch_points_found += tm.branch_points_found;
+    if (tm.is_tree) {
+      ++m.tree_count;
+      m.tree_correct_count += tm.status == TubeStatus::kCorrect;
+    }
     switch (tm.status) {
       case TubeStatus::kCorrect:
         ++m.correct_count;
@@ -925,6 +1000,11 @@ std::vector<TubeCountRow> AggregateByTubeCount(const std::vector<SceneMetrics>& 
       len_std.push_back(s.length_std_m);
       joint.push_back(s.perceived_tube_count);
       correct.push_back(s.correct_count);
+      r.trees += s.tree_count;
+      r.trees_correct += s.tree_correct_count;
+      r.branch_points_true += s.branch_points_true;
+      r.branch_points_found += s.branch_points_found;
+      r.false_branches += s.false_branches;
       partial.push_back(s.partial_count);
       incorrect.push_back(s.incorrect_count);
       recall_pts.push_back(s.micro_recall);

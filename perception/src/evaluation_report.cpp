@@ -77,6 +77,12 @@ std::string MetricsToJson(const SceneMetrics& m) {
   j["top5_correct"] = Value(m.top5_correct);
   j["perceived_tube_count"] = m.perceived_tube_count;
   j["pure_tube_count"] = m.pure_tube_count;
+  j["tree_count"] = m.tree_count;
+  j["tree_correct_count"] = m.tree_correct_count;
+  j["branch_points_true"] = m.branch_points_true;
+  j["branch_points_found"] = m.branch_points_found;
+  j["perceived_branch_points"] = m.perceived_branch_points;
+  j["false_branches"] = m.false_branches;
   j["tube_points"] = m.tube_points;
   j["perceived_points"] = m.perceived_points;
   j["matched_points"] = m.matched_points;
@@ -122,6 +128,9 @@ std::string MetricsToJson(const SceneMetrics& m) {
                      {"radius_error_m", Value(t.radius_error_m)},
                      {"length_error_m", Value(t.length_error_m)},
                      {"visible_ends", t.visible_ends},
+                     {"is_tree", t.is_tree},
+                     {"branch_points_true", t.branch_points_true},
+                     {"branch_points_found", t.branch_points_found},
                      {"end_error_mean_m", Value(t.end_error_mean_m)},
                      {"end_error_max_m", Value(t.end_error_max_m)}});
   }
@@ -150,7 +159,8 @@ std::string MetricsToJson(const SceneMetrics& m) {
                  {"correct_coverage", q.correct_coverage},
                  {"explained_band_m", q.explained_band_m},
                  {"pickable_visible_fraction", q.pickable_visible_fraction},
-                 {"top_k", q.top_k}};
+                 {"top_k", q.top_k},
+                 {"branch_match_m", q.branch_match_m}};
   return j.dump(2) + "\n";
 }
 
@@ -203,6 +213,12 @@ std::string FormatMetricsTable(const SceneMetrics& m) {
                              std::to_string(m.top5_count));
   line("perceived / pure tubes",
        std::to_string(m.perceived_tube_count) + " / " + std::to_string(m.pure_tube_count));
+  if (m.tree_count > 0 || m.perceived_branch_points > 0) {
+    line("trees", std::to_string(m.tree_correct_count) + " of " + std::to_string(m.tree_count) +
+                      " correct; branch points found " + std::to_string(m.branch_points_found) +
+                      " of " + std::to_string(m.branch_points_true) + " visible, " +
+                      std::to_string(m.false_branches) + " false");
+  }
   line("precision / recall / F1", Format("%.3f", m.precision) + " / " +
                                       Format("%.3f", m.recall) + " / " + Format("%.3f", m.f1));
   line("point micro-recall", Format("%.3f", m.micro_recall) + "  (" +

@@ -488,6 +488,58 @@ TEST(Evaluation, TreeCoveredByTwoChainsIsPartialAndByOneIsCorrect) {
   EXPECT_NEAR(t.end_error_max_m, std::hypot(0.12, 0.12), kExact_m);
 }
 
+TEST(Evaluation, TreeAsAGraphIsCorrectWithItsBranchPointFound) {
+  const Scene s = TreeScene();
+  const auto n = CameraNodes(s.truth, 0);
+  PerceivedTube tree;
+  tree.cylinders = {CylinderBetween(n[0], n[1]), CylinderBetween(n[1], n[2]),
+                    CylinderBetween(n[1], n[3])};
+  // The junction perceived 1.5 cm off: within branch_match_m (2 cm).
+  const Vec3 off(0.015, 0, 0);
+  tree.nodes = {n[0], n[1] + off, n[2], n[3]};
+  tree.piece_nodes = {{0, 1}, {1, 2}, {1, 3}};
+  tree.length_m = 0.36;
+  PerceptionResult r;
+  r.tubes = {tree};
+  const SceneMetrics m = Evaluate(s.truth, s.cloud, r);
+  const TubeMetrics& t = m.tubes[0];
+  EXPECT_EQ(t.status, TubeStatus::kCorrect);
+  EXPECT_TRUE(t.is_tree);
+  EXPECT_EQ(t.branch_points_true, 1);
+  EXPECT_EQ(t.branch_points_found, 1);
+  EXPECT_EQ(m.tree_count, 1);
+  EXPECT_EQ(m.tree_correct_count, 1);
+  EXPECT_EQ(m.false_branches, 0);
+  // A graph's free ends are its leaves: all three tips found exactly.
+  EXPECT_NEAR(t.end_error_max_m, 0.0, kExact_m);
+
+  // 2.5 cm off: not found, and a false branch.
+  r.tubes[0].nodes[1] = n[1] + Vec3(0.025, 0, 0);
+  const SceneMetrics far = Evaluate(s.truth, s.cloud, r);
+  EXPECT_EQ(far.tubes[0].branch_points_found, 0);
+  EXPECT_EQ(far.false_branches, 1);
+  EXPECT_EQ(far.perceived_branch_points, 1);
+}
+
+TEST(Evaluation, ABranchPointOnChainsIsFalse) {
+  const Scene s = ThreeTubes();
+  PerceptionResult r = PerfectResult(s);
+  const auto a = CameraNodes(s.truth, 0), b = CameraNodes(s.truth, 1);
+  // Tube 1 attached to the middle of tube 0 by a link: a tree the truth does not have.
+  PerceivedTube merged;
+  const Vec3 mid = 0.5 * (a[0] + a[1]);
+  merged.cylinders = {CylinderBetween(a[0], mid), CylinderBetween(mid, a[1]),
+                      CylinderBetween(b[0], b[1]), CylinderBetween(mid, b[0])};
+  merged.nodes = {a[0], mid, a[1], b[0], b[1]};
+  merged.piece_nodes = {{0, 1}, {1, 2}, {3, 4}, {1, 3}};
+  r.tubes = {merged, r.tubes[2]};
+  const SceneMetrics m = Evaluate(s.truth, s.cloud, r);
+  EXPECT_EQ(m.false_branches, 1);
+  EXPECT_EQ(m.tree_count, 0);
+  EXPECT_EQ(m.branch_points_true, 0);
+  EXPECT_EQ(m.tubes[0].reason, TubeReason::kMerged);
+}
+
 TEST(MaxWeightAssignment, BeatsGreedyAndHandlesRectangles) {
   // Greedy would take (0,0)=60 then (1,1)=0; the optimum is (0,1)+(1,0) = 90.
   EXPECT_EQ(MaxWeightAssignment({{60, 50}, {40, 0}}), (std::vector<int>{1, 0}));

@@ -91,7 +91,8 @@ std::string SceneRowsToCsv(const std::vector<BenchScene>& scenes,
                            const std::vector<SceneMetrics>& metrics) {
   std::ostringstream csv;
   csv << "spec,seed,tube_count,visible,correct,partial,incorrect,missed,merged,insufficient,"
-         "perceived,micro_recall,total_s,pickable,pickable_correct,top5,top5_correct\n";
+         "perceived,micro_recall,total_s,pickable,pickable_correct,top5,top5_correct,trees,"
+         "trees_correct,branch_points_true,branch_points_found,false_branches\n";
   for (std::size_t i = 0; i < metrics.size(); ++i) {
     const SceneMetrics& m = metrics[i];
     char buf[96];
@@ -101,7 +102,8 @@ std::string SceneRowsToCsv(const std::vector<BenchScene>& scenes,
         << m.incorrect_count << ',' << m.missed_count << ',' << m.merged_count << ','
         << m.insufficient_count << ',' << m.perceived_tube_count << ',' << buf << ','
         << m.pickable_count << ',' << m.pickable_correct_count << ',' << m.top5_count << ','
-        << m.top5_correct_count << '\n';
+        << m.top5_correct_count << ',' << m.tree_count << ',' << m.tree_correct_count << ','
+        << m.branch_points_true << ',' << m.branch_points_found << ',' << m.false_branches << '\n';
   }
   return csv.str();
 }
@@ -244,6 +246,7 @@ struct SetRow {
   double axis_sum_m = 0;
   int axis_n = 0;
   double total_s = 0;
+  int trees = 0, trees_correct = 0, branch_true = 0, branch_found = 0, false_branches = 0;
 };
 
 /// The built-in pipelines of --pipelines (NAME or NAME+bin), then the external programs of
@@ -293,7 +296,8 @@ void RunLeaoBench(const BenchOptions& o) {
      << " Leão 2022 scenes (Robotics 11(2):46, BSD-3), each perceived " << o.repeats
      << " times (median total time). Counts are totals over the set's scenes.\n";
   csv << "pipeline,sensor,set,scenes,micro_recall,correct,partial,incorrect,missed,merged,"
-         "insufficient,axis_error_mean_m,total_s\n";
+         "insufficient,axis_error_mean_m,total_s,trees,trees_correct,branch_points_true,"
+         "branch_points_found,false_branches\n";
   for (const auto& preset : sensors) {
     const SensorSpec loaded = LoadSensorPreset(preset);
     const SensorPlacement placement = LeaoSensorPlacement(loaded.name, loaded.intrinsics);
@@ -330,6 +334,11 @@ void RunLeaoBench(const BenchOptions& o) {
         r.missed += m.missed_count;
         r.merged += m.merged_count;
         r.insufficient += m.insufficient_count;
+        r.trees += m.tree_count;
+        r.trees_correct += m.tree_correct_count;
+        r.branch_true += m.branch_points_true;
+        r.branch_found += m.branch_points_found;
+        r.false_branches += m.false_branches;
         for (const auto& t : m.tubes) {
           if (std::isfinite(t.axis_error_mean_m)) {
             r.axis_sum_m += t.axis_error_mean_m;
@@ -341,20 +350,25 @@ void RunLeaoBench(const BenchOptions& o) {
       std::fprintf(stderr, "bench: %s on %s done\n", name.c_str(), preset.c_str());
       md << "\n## Pipeline `" << name << "`, sensor `" << preset << "`\n\n"
          << "| set | scenes | micro-recall | correct | partial | incorrect (missed / merged / "
-            "insufficient) | mean axis error [mm] | time [s] |\n|---|---|---|---|---|---|---|---|\n";
+            "insufficient) | trees correct | branch points found | false branches | mean axis "
+            "error [mm] | time [s] |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
       for (const auto& [set, r] : rows) {
         char line[512];
         const double axis_mm = r.axis_n ? 1000.0 * r.axis_sum_m / r.axis_n : NAN;
-        std::snprintf(line, sizeof line, "| %s | %d | %.3f | %d | %d | %d (%d / %d / %d) | %.2f | %.2f |\n",
+        std::snprintf(line, sizeof line,
+                      "| %s | %d | %.3f | %d | %d | %d (%d / %d / %d) | %d of %d | %d of %d | %d | "
+                      "%.2f | %.2f |\n",
                       set.c_str(), r.scenes, r.micro_recall / r.scenes, r.correct, r.partial,
-                      r.incorrect, r.missed, r.merged, r.insufficient, axis_mm,
+                      r.incorrect, r.missed, r.merged, r.insufficient, r.trees_correct, r.trees,
+                      r.branch_found, r.branch_true, r.false_branches, axis_mm,
                       r.total_s / r.scenes);
         md << line;
-        std::snprintf(line, sizeof line, "%s,%s,%s,%d,%.6f,%d,%d,%d,%d,%d,%d,%.9g,%.6f\n",
+        std::snprintf(line, sizeof line, "%s,%s,%s,%d,%.6f,%d,%d,%d,%d,%d,%d,%.9g,%.6f,%d,%d,%d,%d,%d\n",
                       name.c_str(), preset.c_str(), set.c_str(), r.scenes,
                       r.micro_recall / r.scenes, r.correct, r.partial, r.incorrect, r.missed,
                       r.merged, r.insufficient, r.axis_n ? r.axis_sum_m / r.axis_n : NAN,
-                      r.total_s / r.scenes);
+                      r.total_s / r.scenes, r.trees, r.trees_correct, r.branch_true,
+                      r.branch_found, r.false_branches);
         csv << line;
       }
       if (external) md << FailuresMarkdown(name + "_" + preset, log, scenes.size(), o.out);
@@ -517,6 +531,7 @@ void RunBench(const BenchOptions& o) {
        << ComparisonToMarkdown(rows, PaperTableRows(), /*timing=*/false)
        << "\n### Picking: the pickable layer (visible fraction >= 0.5) and the top 5\n\n"
        << PickingToMarkdown(rows);
+    md << "\n### Trees and branch points\n\n" << TreesToMarkdown(rows);
     if (dynamic_cast<const ExternalPipeline*>(pipelines[p].pipeline.get())) {
       md << FailuresMarkdown(names[p], log, scenes.size(), o.out);
     }

@@ -59,6 +59,10 @@ struct EvaluationParams {
   double pickable_visible_fraction = 0.5;
   /// ... and the `top_k` least occluded visible tubes (highest visible fraction).
   int top_k = 5;
+  /// [m] a perceived branch point (a node of degree >= 3 of a perceived tube's graph) finds a
+  /// true one (a centreline node of degree >= 3) within this distance (issue 16: 2 cm, under
+  /// a tube's diameter, so a junction is not credited to a neighbouring one).
+  double branch_match_m = 0.02;
 
   /// Throws InputError naming the field and value when a threshold is out of range.
   void Validate(const std::string& where = "evaluation params") const;
@@ -111,6 +115,14 @@ struct TubeMetrics {
   double end_error_mean_m = NAN;
   double end_error_max_m = NAN;
   double visible_fraction = 0;      ///< TubeTruth::visible_fraction, copied
+  /// Branch points (centreline nodes of degree >= 3) that are visible (visible_min_points
+  /// labelled points within radius + visible_margin_m), and how many of them a perceived
+  /// branch point matches within branch_match_m (one-to-one, nearest first). A tree is
+  /// correct like any tube: one pure perceived tube covers correct_coverage of the visible
+  /// centreline of all its branches.
+  int branch_points_true = 0;
+  int branch_points_found = 0;
+  bool is_tree = false;             ///< the true centreline has a node of degree >= 3
 };
 
 /// Per perceived tube.
@@ -148,6 +160,12 @@ struct SceneMetrics {
   double top5_correct = NAN;
   int perceived_tube_count = 0;    ///< paper Table 2: "no. of joint tubes"
   int pure_tube_count = 0;
+  /// Trees (issue 16): visible true tubes with a branch point, and how many are correct;
+  /// visible true branch points and those found (TubeMetrics); false_branches = perceived
+  /// branch points within branch_match_m of no true branch point (a chain scene must have 0).
+  int tree_count = 0, tree_correct_count = 0;
+  int branch_points_true = 0, branch_points_found = 0;
+  int perceived_branch_points = 0, false_branches = 0;
   /// Point micro-recall (Leão 2022 style): perceived tubes are matched one-to-one to true
   /// tubes maximising the total number of shared points (exact Hungarian assignment; a
   /// perceived tube's points are its point_indices plus the points its cylinders explain,
@@ -236,6 +254,9 @@ struct TubeCountRow {
   /// mean pickable tubes per scene; correct / visible tubes pooled. NaN without any.
   double pickable_correct = NAN, top5_correct = NAN, pickable_count = 0;
   double visible_correct = NAN;
+  /// Sums over the scenes: trees, correct trees, true and found branch points, false branches.
+  int trees = 0, trees_correct = 0, branch_points_true = 0, branch_points_found = 0;
+  int false_branches = 0;
   double filtering_s = 0, segmentation_s = 0, fitting_s = 0, joining_s = 0, total_s = 0;
 };
 /// The pooled pickable-layer columns of `row` over the scenes with its tube count.
@@ -249,6 +270,9 @@ std::string TimingToMarkdown(const std::vector<TubeCountRow>& rows);
 /// The pickable layer per tube count: visible and pickable tubes, correct shares of all
 /// visible, pickable and top-5 tubes, micro-recall, total time.
 std::string PickingToMarkdown(const std::vector<TubeCountRow>& rows);
+/// Trees (issue 16) per tube count: trees, correct trees, visible true branch points, found
+/// ones, false branches (sums over the scenes), micro-recall.
+std::string TreesToMarkdown(const std::vector<TubeCountRow>& rows);
 /// Every column of TubeCountRow, SI units, empty field for NaN.
 std::string AggregateToCsv(const std::vector<TubeCountRow>& rows);
 
