@@ -45,6 +45,7 @@ void Consider(const std::vector<PerceivedTube>& tubes, const std::vector<TubeGra
   const std::vector<int> degree_b = gb.Degrees();
   const std::vector<int> leaves_a = ga.Leaves();
   const double cos_min_angle = std::cos(params.min_angle_rad);
+  if (std::min(ta.length_m, tb.length_m) > params.max_branch_length_m) return;
   for (int piece_b = 0; piece_b < static_cast<int>(tb.cylinders.size()); ++piece_b) {
     for (int side = 0; side < 2; ++side) {
       const int leaf = gb.piece_nodes[piece_b][side];

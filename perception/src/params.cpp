@@ -97,6 +97,7 @@ void BranchParams::Validate() const {
   check.In("branches.min_angle_rad", min_angle_rad, 0.0, 3.14159265358979323846 / 2, "[0, pi / 2]");
   check.NonNegative("branches.min_end_clearance_m", min_end_clearance_m);
   check.Positive("branches.max_tree_length_m", max_tree_length_m);
+  check.Positive("branches.max_branch_length_m", max_branch_length_m);
   check.NonNegative("branches.node_snap_m", node_snap_m);
 }
 
@@ -110,6 +111,7 @@ void ReadBranchParams(ObjectReader& top, BranchParams* b) {
   r.GetDegrees("min_angle_deg", b->min_angle_rad);
   r.Get("min_end_clearance_m", b->min_end_clearance_m);
   r.Get("max_tree_length_m", b->max_tree_length_m);
+  r.Get("max_branch_length_m", b->max_branch_length_m);
   r.Get("node_snap_m", b->node_snap_m);
   r.Finish();
 }
@@ -121,6 +123,7 @@ nlohmann::ordered_json BranchParamsJson(const BranchParams& b) {
           {"min_angle_deg", RoundedDegrees(b.min_angle_rad)},
           {"min_end_clearance_m", b.min_end_clearance_m},
           {"max_tree_length_m", b.max_tree_length_m},
+          {"max_branch_length_m", b.max_branch_length_m},
           {"node_snap_m", b.node_snap_m}};
 }
 

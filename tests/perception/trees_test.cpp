@@ -186,8 +186,8 @@ TEST(BranchJoining, AFreeEndAimedAtASideBecomesABranch) {
 
 TEST(BranchJoining, ChainsStayChains) {
   BranchParams p;
-  {  // the other axis 4 cm beyond the end
-    std::vector<PerceivedTube> tubes = TrunkAndBranch(0.04);
+  {  // the other axis 5 cm beyond the end
+    std::vector<PerceivedTube> tubes = TrunkAndBranch(0.05);
     JoinBranches(&tubes, p);
     EXPECT_EQ(tubes.size(), 2u) << "beyond max_reach_m";
   }
@@ -196,7 +196,7 @@ TEST(BranchJoining, ChainsStayChains) {
     JoinBranches(&tubes, p);
     EXPECT_EQ(tubes.size(), 2u) << "below min_angle_deg";
   }
-  {  // aimed past the trunk: 1.5 cm beside its axis
+  {  // aimed past the trunk: 1.5 cm beside its axis (more than a radius)
     std::vector<PerceivedTube> tubes = TrunkAndBranch(kRadius_m);
     for (Cylinder& c : tubes[1].cylinders) {
       c.end0.z() -= 0.015;
@@ -212,8 +212,14 @@ TEST(BranchJoining, ChainsStayChains) {
     JoinBranches(&tubes, p);
     EXPECT_EQ(tubes.size(), 2u) << "within min_end_clearance_m of a free end";
   }
-  {  // two whole 50 cm tubes: longer than any tree
-    std::vector<PerceivedTube> tubes = TrunkAndBranch(kRadius_m, 90.0, 0.5);
+  {  // a 40 cm trunk and a 60 cm "branch": longer than any branch
+    std::vector<PerceivedTube> tubes = TrunkAndBranch(kRadius_m, 90.0, 0.6);
+    JoinBranches(&tubes, p);
+    EXPECT_EQ(tubes.size(), 2u) << "beyond max_branch_length_m";
+  }
+  {  // a 90 cm trunk and a 12 cm branch: longer than any tree
+    std::vector<PerceivedTube> tubes = TrunkAndBranch(kRadius_m);
+    tubes[0] = Chain({Between({-0.45, 0, 1}, {0.45, 0, 1})});
     BranchStats st;
     JoinBranches(&tubes, p, &st);
     EXPECT_EQ(tubes.size(), 2u);

@@ -135,15 +135,15 @@ struct JoiningParams {
 /// branch's fitted cylinder stops where its surface leaves the trunk's, so its axis, extended,
 /// meets the trunk's axis a little beyond its end. Measured on the organized pipeline's
 /// pieces of the 3 shipped C5 scenes (docs/trees.md): 0.3-10 mm from the trunk's axis, 6-36 mm
-/// beyond the end. A chain resting against another tube looks alike (its capsule end stops
+/// beyond the end (some to 57 mm). A chain resting against another tube looks alike (its capsule end stops
 /// two radii from the other's axis); what keeps it out is the length (two 50 cm chains are
 /// longer than any tree) and the clearance from the other tube's free ends.
 struct BranchParams {
   bool enabled = true;
   /// [m] farthest the other axis may be beyond the free end, along the end's axis.
-  double max_reach_m = 0.035;
-  /// [m] how close the extended end axis must pass the other axis: 0.8 tube radii.
-  double max_offset_m = 0.01;
+  double max_reach_m = 0.045;
+  /// [m] how close the extended end axis must pass the other axis: one tube radius.
+  double max_offset_m = 0.0125;
   /// [rad] smallest angle between the end's axis and the piece it meets ("steep"; the set-C
   /// branches leave at >= 30°, fitted directions scatter by ~10°); below it the pair is the
   /// chain joining's business (end to end).
@@ -151,9 +151,16 @@ struct BranchParams {
   /// [m] the meeting point must be this far from the other tube's free ends (else it meets
   /// an end, not a side): 1.6 tube radii.
   double min_end_clearance_m = 0.02;
-  /// [m] a tree longer than this is not made (Leão 2022 set C: 75 cm of centreline, plus
-  /// 10 cm margin as the paper's 60 cm for 50 cm tubes).
-  double max_tree_length_m = 0.85;
+  /// [m] a tree longer than this is not made. Set C has 75 cm of centreline, but a perceived
+  /// tree is longer where pieces overlap at its junctions (0.82 m measured with only one
+  /// branch attached); two whole 50 cm chains, the pair this must refuse, measured 1.05-1.09 m
+  /// (with their gaps) on the chain scenes. 0.85 m gave 5 of 15 C5 trees correct, 1.0 m 8.
+  double max_tree_length_m = 1.0;
+  /// [m] of the two tubes joined, the shorter (the branch) is at most this long. A set-C
+  /// branch is 12.5 cm, and the parts attached on the C5 scenes measured 0.07-0.27 m; the
+  /// three false branches of the 100-scene paper-bin bench at 7-10 tubes attached chain
+  /// pieces of 0.305-0.36 m (docs/trees.md).
+  double max_branch_length_m = 0.28;
   /// [m] a meeting point this close to a node of the piece it meets uses that node instead of
   /// splitting the piece.
   double node_snap_m = 0.005;
