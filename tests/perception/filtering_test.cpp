@@ -136,14 +136,16 @@ TEST(FilterCloud, DepthWindowFollowsTheFloor) {
   fixed.window_floor_depth_m = 0;
   EXPECT_THROW(FilterCloud(cloud, fixed, 1), InputError);
   // Moved by the cloud's floor depth (its 99.5 % depth quantile): [0.77, 1.32] m.
-  const FilteredCloud f = FilterCloud(cloud, SmallFilterParams(), 1);
+  FilterParams following = SmallFilterParams();
+  following.window_floor_depth_m = 0.85;
+  const FilteredCloud f = FilterCloud(cloud, following, 1);
   EXPECT_NEAR(f.min_depth_m, 1.22 - 0.45, 0.005);
   EXPECT_NEAR(f.max_depth_m, 1.22 + 0.10, 0.005);
   int tube_points = 0;
   for (const int k : f.input_indices) tube_points += cloud.labels[k] == 2;
   EXPECT_GT(tube_points, 0.9 * static_cast<int>(f.size()));
   // The paper's own camera height leaves the window where the paper has it.
-  const FilteredCloud paper = FilterCloud(RenderAnalyticCloud(SmallScene(207)), SmallFilterParams(), 1);
+  const FilteredCloud paper = FilterCloud(RenderAnalyticCloud(SmallScene(207)), following, 1);
   EXPECT_NEAR(paper.min_depth_m, 0.40, 0.005);
   EXPECT_NEAR(paper.max_depth_m, 0.95, 0.005);
 }

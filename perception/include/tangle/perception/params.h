@@ -22,9 +22,12 @@ struct FilterParams {
   /// floor and 0.10 m below it at any sensor height, as the paper's does at 0.85 m. The
   /// floor depth is the bin model's (its floor plane on the optical axis) when one is given,
   /// else the 99.5 % quantile of the cloud's depths (the floor, or with a hidden floor the
-  /// deepest tubes; outliers are 2e-4 of the pixels). 0 = the fixed window; so is a floor
-  /// beyond 3 m (most likely a cloud in millimetres, which the depth error then names).
-  double window_floor_depth_m = 0.85;  ///< [m]
+  /// deepest tubes; outliers are 2e-4 of the pixels). 0 = the fixed window, the default:
+  /// the paper's pipeline stays as the paper ran it (on the paper bin the quantile sits a
+  /// few cm below the floor and the moved window changed its result); set 0.85 for scenes
+  /// seen from another height (full bins). A floor beyond 3 m also keeps the fixed window
+  /// (most likely a cloud in millimetres, which the depth error then names).
+  double window_floor_depth_m = 0.0;  ///< [m]
   /// First random sampler: fixed number of points (paper: "a fixed amount", no value).
   /// 200 k of the ~2.3 M Zivid points keeps ~1.2 mm spacing on a 0.55 x 0.37 m bin, ten
   /// points across a tube's 25 mm diameter after the later filters.
@@ -200,7 +203,9 @@ struct PaperParams {
   SegmentationParams segmentation;
   FittingParams fitting;
   JoiningParams joining;
-  BranchParams branches;
+  /// Off: the paper joins chains only, and `paper` stays the paper's algorithm (on, it moved
+  /// the 10-tube accuracy scenes from 7.33 to 6.33 correct). A parameter file may turn it on.
+  BranchParams branches{false};
 
   void Validate() const;
 };
