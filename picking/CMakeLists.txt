@@ -1,4 +1,4 @@
-# Closing the loop (issue 17): the clearing cycle render -> perceive -> grasp -> pick ->
+# Closing the loop: the clearing cycle render -> perceive -> grasp -> pick ->
 # resettle, glue over sim and perception that both the CLI and the benchmarks use. The only
 # library that links both.
 file(GLOB TANGLE_PICKING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)

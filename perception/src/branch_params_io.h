@@ -1,4 +1,4 @@
-// The "branches" section (BranchParams, issue 16) of both parameter files, paper.json and
+// The "branches" section (BranchParams) of both parameter files, paper.json and
 // organized.json: read and written by the same two functions so the files cannot drift.
 #pragma once
 

@@ -556,7 +556,7 @@ SceneMetrics Evaluate(const GroundTruth& truth, const Cloud& cloud, const Percep
 
 namespace {
 
-// Branch points (issue 16): true ones of degree >= 3 that are visible, perceived ones of the
+// Branch points: true ones of degree >= 3 that are visible, perceived ones of the
 // perceived tubes' graphs, matched one-to-one nearest first within branch_match_m.
 void ScoreBranchPoints(const std::vector<TrueTube>& true_tubes, const std::vector<PointGrid>& grids,
                        const PerceptionResult& result, const EvaluationParams& params,

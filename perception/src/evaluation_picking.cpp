@@ -1,4 +1,4 @@
-// The pickable layer of a scene (issue 15): of a full bin a picker takes the tubes on top
+// The pickable layer of a scene: of a full bin a picker takes the tubes on top
 // first, so their scores matter most. Scored from the ground truth's visible fractions and
 // the tube statuses of Evaluate.
 #include <algorithm>

@@ -1,4 +1,4 @@
-// The trees table of `tangle bench` (issue 16): how many branched tubes were perceived as one
+// The trees table of `tangle bench`: how many branched tubes were perceived as one
 // tree, and whether chains stayed chains (false branches).
 #include <cmath>
 #include <cstdio>

@@ -335,7 +335,7 @@ SensorSpec LoadSensorPreset(const std::string& name_or_path) {
 
 namespace {
 
-// The entanglement sub-object (issue 17): optional, so older truth.json files stay readable.
+// The entanglement sub-object: optional, so older truth.json files stay readable.
 Json EntanglementToJson(const EntanglementTruth& e) {
   Json pairs = Json::array();
   for (const auto& p : e.pairs) {

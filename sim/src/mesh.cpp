@@ -24,7 +24,7 @@ Vec3 AnyPerpendicular(const Vec3& d) {
 /// inside the two cylinders meet on their mitre plane (normal d0 + d1 through the node), where
 /// the union of the capsules has its crease. Each inside vertex stops there, shared by both
 /// cylinders, instead of turning backwards through the solid: turning it would fold the
-/// surface and wind those facets inwards (15-19 % of a bent tube's triangles, issue 23).
+/// surface and wind those facets inwards (15-19 % of a bent tube's triangles).
 class PathSweeper {
  public:
   using Ring = std::vector<std::uint32_t>;  ///< vertex indices, n of them (1 for a pole)

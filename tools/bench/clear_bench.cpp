@@ -1,4 +1,4 @@
-// Bin clearing time (issue 17 budgets: one cycle of a 10-tube bin <= 0.6 s median, clearing
+// Bin clearing time (budgets: one cycle of a 10-tube bin <= 0.6 s median, clearing
 // a whole 10-tube bin <= 15 s, on 2 cores). Clears the paper bin with 10 tubes for several
 // seeds (policy highest, pipeline organized, two fingers) and prints, per seed and as medians,
 // the wall time of a cycle (render, perceive, grasp, pick, resettle), its stages, and the whole

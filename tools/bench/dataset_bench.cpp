@@ -1,4 +1,4 @@
-// Simulator throughput (issue 21): what one scene costs, stage by stage and file by file, and
+// Simulator throughput: what one scene costs, stage by stage and file by file, and
 // what whole `tangle` processes cost, beside a baseline program in the same run.
 //
 //   dataset_bench [--scenes N] [--rounds R] [--tangle PROGRAM] [--baseline PROGRAM]

@@ -1,4 +1,4 @@
-// Frame time of the structured-light sensor (issue 4, DESIGN §10 budget: <= 0.15 s for a
+// Frame time of the structured-light sensor (DESIGN §10 budget: <= 0.15 s for a
 // 1920 x 1200 frame with the projector pass and noise, on this 2-core machine).
 //
 // Scenes: the paper's bin (55 x 37 x 20 cm) with 10 or 30 tubes of 50 cm and radius 12.5 mm,

@@ -1,4 +1,4 @@
-// `tangle clear SPEC -o DIR`: closed-loop bin clearing (issue 17). The loop lives in the
+// `tangle clear SPEC -o DIR`: closed-loop bin clearing. The loop lives in the
 // picking library (tangle/picking/clearing.h); this file parses flags and prints.
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>

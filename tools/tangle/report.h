@@ -1,5 +1,5 @@
 #pragma once
-// Scene reports for people (issue 22): one self-contained HTML file per scene that opens
+// Scene reports for people: one self-contained HTML file per scene that opens
 // offline from disk, with a 3-D view of the cloud, the perceived cylinders, the true
 // centrelines and the bin (three.js from Debian's libjs-three, inlined with its licence), the
 // metrics table linked to the view, and the same scene as two 2-D PNG overlays beside it; and

@@ -1,5 +1,5 @@
 #pragma once
-// Branch joining (issue 16): after the paper's greedy joining has made chains, a chain's free
+// Branch joining: after the paper's greedy joining has made chains, a chain's free
 // end that meets another tube's side — not its end — at a steep angle is attached there as a
 // branch, and the two tubes become one tree (a graph with a branch point, tubes.h). This is
 // how the branched tubes of Leão 2022 set C look to the sensor: a branch's surface leaves the

@@ -53,14 +53,14 @@ struct EvaluationParams {
   /// pipeline that subsamples is not scored on its sampling rate. 3 mm is 10 σ of the Zivid's
   /// axial noise at 0.85 m and a quarter of the tube radius.
   double explained_band_m = 0.003;
-  /// The pickable layer (issue 15): visible tubes with at least this visible fraction
+  /// The pickable layer: visible tubes with at least this visible fraction
   /// (TubeTruth::visible_fraction: measured over unoccluded pixels) are the ones a picker
   /// would go for first; half of the tube's top surface in view.
   double pickable_visible_fraction = 0.5;
   /// ... and the `top_k` least occluded visible tubes (highest visible fraction).
   int top_k = 5;
   /// [m] a perceived branch point (a node of degree >= 3 of a perceived tube's graph) finds a
-  /// true one (a centreline node of degree >= 3) within this distance (issue 16: 2 cm, under
+  /// true one (a centreline node of degree >= 3) within this distance (2 cm, under
   /// a tube's diameter, so a junction is not credited to a neighbouring one).
   double branch_match_m = 0.02;
 
@@ -160,7 +160,7 @@ struct SceneMetrics {
   double top5_correct = NAN;
   int perceived_tube_count = 0;    ///< paper Table 2: "no. of joint tubes"
   int pure_tube_count = 0;
-  /// Trees (issue 16): visible true tubes with a branch point, and how many are correct;
+  /// Trees: visible true tubes with a branch point, and how many are correct;
   /// visible true branch points and those found (TubeMetrics); false_branches = perceived
   /// branch points within branch_match_m of no true branch point (a chain scene must have 0).
   int tree_count = 0, tree_correct_count = 0;
@@ -270,7 +270,7 @@ std::string TimingToMarkdown(const std::vector<TubeCountRow>& rows);
 /// The pickable layer per tube count: visible and pickable tubes, correct shares of all
 /// visible, pickable and top-5 tubes, micro-recall, total time.
 std::string PickingToMarkdown(const std::vector<TubeCountRow>& rows);
-/// Trees (issue 16) per tube count: trees, correct trees, visible true branch points, found
+/// Trees per tube count: trees, correct trees, visible true branch points, found
 /// ones, false branches (sums over the scenes), micro-recall.
 std::string TreesToMarkdown(const std::vector<TubeCountRow>& rows);
 /// Every column of TubeCountRow, SI units, empty field for NaN.

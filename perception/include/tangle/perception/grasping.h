@@ -1,5 +1,5 @@
 #pragma once
-// Grasp candidates on perceived tubes and their ranking (issue 17). Candidates sit on the
+// Grasp candidates on perceived tubes and their ranking. Candidates sit on the
 // visible straight stretches (the fitted cylinders) and are checked for clearance against the
 // measured cloud, seen as a height map along the cell's "up" direction: the sensor looks from
 // above, so the highest measured point over each small cell is what a gripper coming from

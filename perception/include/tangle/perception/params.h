@@ -155,7 +155,7 @@ struct JoiningParams {
   void Validate() const;
 };
 
-/// Joining, second pass (issue 16; not in the paper, on by default): a tube's free end that
+/// Joining, second pass (not in the paper, on by default): a tube's free end that
 /// meets another tube's side becomes a branch of it (branch_joining.h). At a junction of the
 /// Leão 2022 set-C trees (capsule branches leaving the trunk's centreline at 30-70°) a
 /// branch's fitted cylinder stops where its surface leaves the trunk's, so its axis, extended,

@@ -1,5 +1,5 @@
 #pragma once
-// What perception produces: tubes as graphs of cylinders (DESIGN §7, tubes.json; issue 16).
+// What perception produces: tubes as graphs of cylinders (DESIGN §7, tubes.json).
 // A chain (the paper's tubes, tubes.json format 1) is the graph without branch points; a
 // branched tube (Leão 2022 set C) has nodes where three or more pieces meet.
 // All coordinates in the frame of the input cloud (the camera frame for sensor clouds), metres.

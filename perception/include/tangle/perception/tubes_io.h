@@ -9,7 +9,7 @@
 
 namespace tangle {
 
-/// Written: format 2, tubes as graphs (issue 16). Read: 2 and the chain format 1 of earlier
+/// Written: format 2, tubes as graphs. Read: 2 and the chain format 1 of earlier
 /// versions and other programs (a tube is its cylinders in chain order).
 constexpr int kTubesFormatVersion = 2;
 constexpr int kTubesChainFormatVersion = 1;

@@ -1,5 +1,5 @@
 #pragma once
-// Policy comparison for bin clearing (issue 17, `tangle bench --clear`): every policy and
+// Policy comparison for bin clearing (`tangle bench --clear`): every policy and
 // pipeline clears the same seeded piles; rows pool the picks of all seeds of a spec.
 #include <cstdint>
 #include <functional>

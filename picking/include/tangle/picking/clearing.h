@@ -1,5 +1,5 @@
 #pragma once
-// Closed-loop bin clearing (issue 17): render the pile -> perceive -> rank grasps -> simulate
+// Closed-loop bin clearing: render the pile -> perceive -> rank grasps -> simulate
 // the pick on the true pile -> remove what was lifted -> let the rest settle -> again, until
 // the bin is empty, the pick budget is spent or too many picks in a row removed nothing.
 // The same spec, seed, policy, pipeline and gripper give the same result (and clear.json

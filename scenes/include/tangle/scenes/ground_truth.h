@@ -38,7 +38,7 @@ struct SettleReport {
   std::string note;       ///< e.g. why a retry happened
 };
 
-/// Entanglement between the tubes of a pile (issue 17, computed by sim/picking.h
+/// Entanglement between the tubes of a pile (computed by sim/picking.h
 /// ComputeEntanglement). One entry per pair of tubes that touch or interlock (a < b).
 struct TubePairTruth {
   int a = 0;

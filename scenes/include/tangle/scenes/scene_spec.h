@@ -67,7 +67,7 @@ struct PhysicsParams {
   double rate_hz = 240.0;          ///< [Hz] fixed step rate
   double time_limit_s = 10.0;      ///< [s] simulated
   /// A body is at rest after 0.5 s below both speeds. Not 1 mm/s and 0.01 rad/s: a Bullet
-  /// pile of capsule tubes jitters at ~1 cm/s and 0.1-0.8 rad/s for good (measured, issue 3);
+  /// pile of capsule tubes jitters at ~1 cm/s and 0.1-0.8 rad/s for good (measured);
   /// 30 tubes reach these in ~2.6 s simulated, ~0.9 s CPU.
   double settle_linear_m_s = 0.05;    ///< [m/s]
   double settle_angular_rad_s = 0.5;  ///< [rad/s]

@@ -1,5 +1,5 @@
 #pragma once
-// A simulated pick on the true pile (issue 17): the tube under a grasp point is attached to a
+// A simulated pick on the true pile: the tube under a grasp point is attached to a
 // kinematic gripper body by a force-limited fixed constraint, lifted and held, and the outcome
 // says whether it came out alone. Also the entanglement ground truth derived from such lifts.
 // Bullet stays inside picking.cpp. The model is rigid tubes and a rigid grasp: no finger
@@ -30,7 +30,7 @@ struct Grasp {
   int expected_tube = -1;
 };
 
-/// Pick parameters, SI units. Defaults: issue 17.
+/// Pick parameters, SI units. Defaults: the pick model of docs/picking.md.
 struct PickParams {
   double lift_height_m = 0.30;   ///< [m] gripper travel upward
   double lift_speed_m_s = 0.20;  ///< [m/s] cruise speed of the lift
