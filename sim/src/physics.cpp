@@ -16,25 +16,18 @@
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/random.h"
 #include "tangle/sim/mesh.h"
+#include "bullet_common.h"
 
 namespace tangle {
 namespace {
 
+using namespace bullet;  // ToBt/FromBt and the shared contact constants
+
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kGravity_m_s2 = 9.81;
 /// A body is at rest once it stayed below the settle speeds for this long [s]. Bullet's own
 /// sleeping (2 s, a global) is switched off: a 30-tube pile jitters above any threshold
 /// now and then, and our own count keeps the rule per world and deterministic.
 constexpr double kQuietTime_s = 0.5;
-/// Capsules roll without end on a flat floor; a little rolling resistance and angular
-/// damping (real PVC on PVC or plastic) bring them to rest. Dimensionless.
-constexpr btScalar kRollingFriction = 0.002f;
-constexpr btScalar kAngularDamping = 0.05f;
-/// Box margin [m]: Bullet's default 4 cm would round the rim edges by 4 cm.
-constexpr btScalar kBoxMargin_m = 0.001f;
-/// Static boxes are thickened outward to this [m] so fast tubes cannot tunnel through a
-/// 1 cm wall; the inner faces stay where the bin says.
-constexpr double kMinPhysicsThickness_m = 0.10;
 /// Spawn: tubes keep this clearance [m] from the inner walls and from each other, their
 /// long axis tilts at most kMaxSpawnTilt_rad from horizontal, and the lowest of
 /// kSpawnCandidates random placements is kept (a compact stack falls for less time).
@@ -49,27 +42,6 @@ constexpr double kLostBelow_m = -0.2;
 /// A tube is over the rim when its surface reaches this far [m] past a wall's inner face
 /// (beyond what an allowed contact penetration explains).
 constexpr double kOverRimTolerance_m = 0.002;
-
-btVector3 ToBt(const Vec3& v) {
-  return btVector3(static_cast<btScalar>(v.x()), static_cast<btScalar>(v.y()),
-                   static_cast<btScalar>(v.z()));
-}
-Vec3 FromBt(const btVector3& v) { return Vec3(v.x(), v.y(), v.z()); }
-
-btTransform ToBt(const Pose& T) {
-  const Eigen::Quaterniond q(T.linear());
-  return btTransform(btQuaternion(static_cast<btScalar>(q.x()), static_cast<btScalar>(q.y()),
-                                  static_cast<btScalar>(q.z()), static_cast<btScalar>(q.w())),
-                     ToBt(Vec3(T.translation())));
-}
-
-Pose FromBt(const btTransform& t) {
-  const btQuaternion q = t.getRotation();
-  Pose T = Pose::Identity();
-  T.linear() = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()).normalized().toRotationMatrix();
-  T.translation() = FromBt(t.getOrigin());
-  return T;
-}
 
 std::string Num(double v) {
   std::ostringstream s;

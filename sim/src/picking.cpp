@@ -17,17 +17,15 @@
 #include "tangle/scenes/error.h"
 #include "tangle/sim/mesh.h"
 #include "tangle/sim/physics.h"
+#include "bullet_common.h"
 
 namespace tangle {
 namespace {
 
-constexpr double kGravity_m_s2 = 9.81;
-/// The same contact constants as the settling world (physics.cpp), so a settled pile does not
-/// start moving when it is rebuilt here.
-constexpr btScalar kRollingFriction = 0.002f;
-constexpr btScalar kAngularDamping = 0.05f;
-constexpr btScalar kBoxMargin_m = 0.001f;
-constexpr double kMinPhysicsThickness_m = 0.10;
+// The contact and bin constants are the settling world's (bullet_common.h), so a settled
+// pile does not start moving when it is rebuilt here.
+using namespace bullet;  // ToBt/FromBt and the shared contact constants
+
 /// [s] window over which the grasp force and torque are averaged before they are compared
 /// with the limits: a friction grip slips under a sustained load, not under a one-step
 /// contact impulse (50 ms is about the settling time of a compliant finger pad).
@@ -39,27 +37,6 @@ constexpr double kCentrelineStep_m = 0.005;
 /// A contact is "on top" when the line between the two closest centreline points is within
 /// 45 degrees of vertical (cos 45°); flatter contacts are side by side.
 constexpr double kOnTopCos = 0.70710678118654752;
-
-btVector3 ToBt(const Vec3& v) {
-  return btVector3(static_cast<btScalar>(v.x()), static_cast<btScalar>(v.y()),
-                   static_cast<btScalar>(v.z()));
-}
-Vec3 FromBt(const btVector3& v) { return Vec3(v.x(), v.y(), v.z()); }
-
-btTransform ToBt(const Pose& T) {
-  const Eigen::Quaterniond q(T.linear());
-  return btTransform(btQuaternion(static_cast<btScalar>(q.x()), static_cast<btScalar>(q.y()),
-                                  static_cast<btScalar>(q.z()), static_cast<btScalar>(q.w())),
-                     ToBt(Vec3(T.translation())));
-}
-
-Pose FromBt(const btTransform& t) {
-  const btQuaternion q = t.getRotation();
-  Pose T = Pose::Identity();
-  T.linear() = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()).normalized().toRotationMatrix();
-  T.translation() = FromBt(t.getOrigin());
-  return T;
-}
 
 std::string Num(double v) {
   std::ostringstream s;
