@@ -94,6 +94,16 @@ fs::path PlotScript() {
   return DataDir() / "scripts" / "plot_sweep.sh";
 }
 
+// "name = value" of each parameter of a grid point, joined by `separator`.
+std::string PointLabel(const SweepSpec& sweep, const std::vector<double>& values,
+                       const char* separator, const char* equals) {
+  std::string where;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    where += (i ? separator : "") + sweep.parameters[i].name + equals + Num(values[i]);
+  }
+  return where;
+}
+
 // Reports of the scenes with the lowest micro-recall, regenerated from their point's spec and
 // seed (generation and perception are deterministic), and DIR/index.html with the summary
 // table, the plot and links to them. Returns a line for the summary, or why there is none.
@@ -112,10 +122,7 @@ std::string WriteSweepIndex(const SweepSpec& sweep, const SweepOptions& opt,
     const Job& job = jobs[k];
     SceneSpec spec = point_specs[job.point];
     spec.seed = rows[k].seed;
-    std::string where;
-    for (std::size_t i = 0; i < job.values.size(); ++i) {
-      where += (i ? ", " : "") + sweep.parameters[i].name + " = " + Num(job.values[i]);
-    }
+    const std::string where = PointLabel(sweep, job.values, ", ", " = ");
     GeneratedScene scene = GenerateScene(spec, spec_dir);
     const Cloud cloud = CloudFromCapture(scene.capture);
     const PerceptionResult result = pipeline.Run(cloud);
@@ -441,15 +448,6 @@ Row RunScene(SceneSpec spec, std::uint64_t seed, const fs::path& spec_dir, const
     row.error = e.what();
   }
   return row;
-}
-
-std::string PointLabel(const SweepSpec& sweep, const std::vector<double>& values,
-                       const char* separator, const char* equals) {
-  std::string where;
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    where += (i ? separator : "") + sweep.parameters[i].name + equals + Num(values[i]);
-  }
-  return where;
 }
 
 // sweep.csv: one row per scene; the metric columns come from the first successful row (all
