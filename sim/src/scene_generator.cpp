@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstdlib>
+#include <utility>
 #include <vector>
 
 #include "tangle/scenes/error.h"
@@ -77,14 +78,15 @@ void ValidateSceneSpec(const SceneSpec& spec, const std::string& where) {
 }
 
 GeneratedScene RenderTruth(const GroundTruth& truth, const SensorSpec& sensor,
-                           std::uint64_t noise_seed) {
+                           std::uint64_t noise_seed, Capture recycled) {
   GeneratedScene scene;
   scene.truth = truth;
   scene.truth.sensor = sensor;
+  scene.capture = std::move(recycled);
   const auto t0 = std::chrono::steady_clock::now();
   SensorSimulator sim(scene.truth);
   sim.Commit();
-  scene.capture = sim.Render(sensor, noise_seed);
+  sim.Render(sensor, noise_seed, &scene.capture);
   scene.times.frame_s = Seconds(t0);
   const auto t1 = std::chrono::steady_clock::now();
   ComputeVisibility(scene.capture, sim, sensor, &scene.truth);
@@ -93,7 +95,8 @@ GeneratedScene RenderTruth(const GroundTruth& truth, const SensorSpec& sensor,
   return scene;
 }
 
-GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path& spec_dir) {
+GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path& spec_dir,
+                             Capture recycled) {
   ValidateSceneSpec(spec);
   const SensorSpec sensor = ResolveSensor(spec);
 
@@ -121,7 +124,8 @@ GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path&
     truth.tubes.push_back(std::move(tube));
   }
 
-  GeneratedScene scene = RenderTruth(truth, sensor, SubSeed(spec.seed, kSeedNoise));
+  GeneratedScene scene =
+      RenderTruth(truth, sensor, SubSeed(spec.seed, kSeedNoise), std::move(recycled));
   scene.spec = spec;
   scene.times.generate_s = generate_s;
   scene.times.settle_s = settle_s;

@@ -409,7 +409,7 @@ class DatasetRun {
     const auto ts = std::chrono::steady_clock::now();
     auto scene = std::make_shared<GeneratedScene>();
     try {
-      *scene = GenerateScene(SceneSpecFor(spec_, index), spec_dir_);
+      *scene = GenerateScene(SceneSpecFor(spec_, index), spec_dir_, TakeCapture());
       scene->truth.settle.wall_time_s = 0.0;  // reproducible bytes; the time is in the manifest
     } catch (const std::exception& e) {
       r.status = "failed";
@@ -452,8 +452,24 @@ class DatasetRun {
       r.error = e.what();
       failed_ = true;
     }
-    scene.reset();  // free the frame before the next one is written
+    GiveCapture(std::move(scene->capture));  // its buffers go to the next scene simulated
+    scene.reset();
     Finish(r);
+  }
+
+  // A written scene's capture, for the next scene's frame to reuse (GenerateScene), or none.
+  // At most one per worker waits here: a worker takes one before each scene and its writer
+  // gives one back after each.
+  Capture TakeCapture() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (spare_captures_.empty()) return {};
+    Capture c = std::move(spare_captures_.back());
+    spare_captures_.pop_back();
+    return c;
+  }
+  void GiveCapture(Capture c) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    spare_captures_.push_back(std::move(c));
   }
 
   // Records a finished (or failed) scene: manifest, summary, progress.
@@ -499,6 +515,7 @@ class DatasetRun {
   DatasetSummary* summary_ = nullptr;
   std::chrono::steady_clock::time_point run_t0_;
   std::mutex mutex_;
+  std::vector<Capture> spare_captures_;  // under mutex_
   std::atomic<bool> failed_{false};
 };
 

@@ -37,13 +37,17 @@ struct GeneratedScene {
 
 /// Generate → settle → render → visibility. Deterministic in spec (and so in spec.seed):
 /// the sub-seeds of each stage derive from spec.seed (random.h SubSeed). `spec_dir` resolves
-/// relative paths in the spec (mesh generator).
-GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path& spec_dir = {});
+/// relative paths in the spec (mesh generator). `recycled`: a capture whose buffers the frame
+/// reuses (a run of scenes of one sensor saves allocating and faulting in ~53 MB per scene);
+/// every pixel is written, so the scene does not depend on it.
+GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path& spec_dir = {},
+                             Capture recycled = {});
 
 /// Render an existing ground truth (tubes and poses fixed) with `sensor`; fills the
 /// visibility figures of the returned truth. Used by `tangle render` and the Leão import.
+/// `recycled` as for GenerateScene.
 GeneratedScene RenderTruth(const GroundTruth& truth, const SensorSpec& sensor,
-                           std::uint64_t noise_seed);
+                           std::uint64_t noise_seed, Capture recycled = {});
 
 /// Which files a scene folder gets (all by default; datasets may leave out the big ones).
 struct SceneOutputs {
