@@ -11,6 +11,7 @@
 #include "sensor/capsules.h"
 #include "sensor/flying_pixels.h"
 #include "sensor/frame.h"
+#include "sensor/huge_pages.h"
 #include "sensor/impl.h"
 #include "sensor/noise.h"
 #include "sensor/noise_kernels.h"
@@ -183,15 +184,15 @@ void SensorSimulator::Render(const SensorSpec& sensor, std::uint64_t noise_seed,
   Capture& capture = *out;
   capture.width = width;
   capture.height = height;
-  capture.points.resize(n);
-  capture.depth_m.resize(n);
-  capture.depth_exact_m.resize(n);
-  capture.labels.resize(n);
-  capture.gray.resize(n);
+  ResizeOnHugePages(&capture.points, n);
+  ResizeOnHugePages(&capture.depth_m, n);
+  ResizeOnHugePages(&capture.depth_exact_m, n);
+  ResizeOnHugePages(&capture.labels, n);
+  ResizeOnHugePages(&capture.gray, n);
   // Per-pixel PixelState, every entry written in pass 1. Kept per calling thread so that a
   // run of frames does not allocate and zero 2.3 MB each time.
   thread_local std::vector<std::uint8_t> state_buffer;
-  if (state_buffer.size() < n) state_buffer.resize(n);
+  if (state_buffer.size() < n) ResizeOnHugePages(&state_buffer, n);
   std::uint8_t* const state = state_buffer.data();
 
   const auto camera_terms = MakeOriginTable(f.camera_world, im.tube_of_geometry);

@@ -18,6 +18,7 @@
 
 #include "sensor/capsules.h"
 #include "sensor/frame.h"
+#include "sensor/huge_pages.h"
 #include "sensor/impl.h"
 #include "sensor/packets.h"
 #include "sensor/shading.h"
@@ -261,7 +262,8 @@ std::array<int, 4> TubeWindow(const FrameSetup& f, const TubeCapsules& tube, int
 void SetVisibleSections(const Capture& capture, GroundTruth* truth) {
   const int tubes = static_cast<int>(truth->tubes.size());
   // The tube measured at each pixel, or -1. Filled in parallel (no sums).
-  std::vector<int> tube(capture.size());
+  std::vector<int> tube;
+  ResizeOnHugePages(&tube, capture.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, capture.size(), 1 << 16),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t i = r.begin(); i != r.end(); ++i) {
