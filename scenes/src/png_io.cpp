@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -101,14 +102,17 @@ std::string EncodeGrayPngFast(const std::string& what, int width, int height, in
   constexpr int kLevel = 1;  // docs/performance.md: levels 2-6 save 2-8 % at 1.2-2.5x the time
   constexpr unsigned char kFilterUp = 2;
   const std::size_t row_bytes = static_cast<std::size_t>(width) * (bit_depth / 8);
-  std::vector<unsigned char> filtered((row_bytes + 1) * height);
+  // Both big buffers are written before they are read, so they are left uninitialized: zeroing
+  // them would fault in (and the bound leaves unused) ~2 x 4.6 MB per 16-bit image.
+  const std::size_t filtered_size = (row_bytes + 1) * height;
+  const std::unique_ptr<unsigned char[]> filtered(new unsigned char[filtered_size]);
   std::vector<unsigned char> rows[2] = {std::vector<unsigned char>(row_bytes, 0),
                                         std::vector<unsigned char>(row_bytes, 0)};
   for (int v = 0; v < height; ++v) {
     unsigned char* row = rows[v & 1].data();
     const unsigned char* above = rows[(v & 1) ^ 1].data();  // zeros above the first row
     fill_row(v, row);
-    unsigned char* out = filtered.data() + (row_bytes + 1) * static_cast<std::size_t>(v);
+    unsigned char* out = filtered.get() + (row_bytes + 1) * static_cast<std::size_t>(v);
     out[0] = kFilterUp;
     for (std::size_t x = 0; x < row_bytes; ++x) {
       out[1 + x] = static_cast<unsigned char>(row[x] - above[x]);
@@ -116,9 +120,10 @@ std::string EncodeGrayPngFast(const std::string& what, int width, int height, in
   }
   libdeflate_compressor* compressor = libdeflate_alloc_compressor(kLevel);
   if (!compressor) throw std::runtime_error(what + ": cannot allocate a PNG compressor");
-  std::vector<unsigned char> idat(libdeflate_zlib_compress_bound(compressor, filtered.size()));
-  const std::size_t idat_size = libdeflate_zlib_compress(compressor, filtered.data(),
-                                                         filtered.size(), idat.data(), idat.size());
+  const std::size_t idat_bound = libdeflate_zlib_compress_bound(compressor, filtered_size);
+  const std::unique_ptr<unsigned char[]> idat(new unsigned char[idat_bound]);
+  const std::size_t idat_size =
+      libdeflate_zlib_compress(compressor, filtered.get(), filtered_size, idat.get(), idat_bound);
   libdeflate_free_compressor(compressor);
   if (idat_size == 0) throw std::runtime_error(what + ": PNG compression failed");
   std::string png("\x89PNG\r\n\x1a\n", 8);
@@ -138,7 +143,7 @@ std::string EncodeGrayPngFast(const std::string& what, int width, int height, in
                                   0};  // no interlace
   png.reserve(8 + 25 + 12 + idat_size + 12);
   AppendChunk(&png, "IHDR", ihdr, sizeof ihdr);
-  AppendChunk(&png, "IDAT", idat.data(), idat_size);
+  AppendChunk(&png, "IDAT", idat.get(), idat_size);
   AppendChunk(&png, "IEND", nullptr, 0);
   return png;
 }
