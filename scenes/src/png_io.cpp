@@ -72,10 +72,16 @@ std::string EncodePng(const std::string& what, int width, int height, int bit_de
 }
 
 // A depth in units of kDepthPngScale_m (0 = missing, saturating at 65535).
-std::uint16_t DepthToPngUnits(double d) {
+// std::round(d / kDepthPngScale_m), saturated, written as the truncation plus one where the
+// fraction (x - trunc(x), exact for 0 < x < 65535) is at least one half, so that the row loop
+// makes no libm call (std::round is one without SSE4.1).
+inline std::uint16_t DepthToPngUnits(double d) {
   if (!(std::isfinite(d) && d > 0.0)) return 0;
-  const double units = std::round(d / kDepthPngScale_m);
-  return units >= 65535.0 ? 65535 : static_cast<std::uint16_t>(units);
+  const double x = d / kDepthPngScale_m;
+  if (x >= 65535.0) return 65535;
+  const auto t = static_cast<std::int32_t>(x);
+  const std::int32_t units = t + (x - t >= 0.5 ? 1 : 0);
+  return units >= 65535 ? 65535 : static_cast<std::uint16_t>(units);
 }
 
 // Appends one PNG chunk: length, type, data, and the CRC-32 of type and data, as PNG (ISO 3309, the
