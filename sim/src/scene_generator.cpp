@@ -96,7 +96,7 @@ GeneratedScene RenderTruth(const GroundTruth& truth, const SensorSpec& sensor,
 }
 
 GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path& spec_dir,
-                             Capture recycled) {
+                             const std::function<Capture()>& recycled) {
   ValidateSceneSpec(spec);
   const SensorSpec sensor = ResolveSensor(spec);
 
@@ -125,7 +125,7 @@ GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path&
   }
 
   GeneratedScene scene =
-      RenderTruth(truth, sensor, SubSeed(spec.seed, kSeedNoise), std::move(recycled));
+      RenderTruth(truth, sensor, SubSeed(spec.seed, kSeedNoise), recycled ? recycled() : Capture());
   scene.spec = spec;
   scene.times.generate_s = generate_s;
   scene.times.settle_s = settle_s;

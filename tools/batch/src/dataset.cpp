@@ -409,7 +409,8 @@ class DatasetRun {
     const auto ts = std::chrono::steady_clock::now();
     auto scene = std::make_shared<GeneratedScene>();
     try {
-      *scene = GenerateScene(SceneSpecFor(spec_, index), spec_dir_, TakeCapture());
+      *scene =
+          GenerateScene(SceneSpecFor(spec_, index), spec_dir_, [this] { return TakeCapture(); });
       scene->truth.settle.wall_time_s = 0.0;  // reproducible bytes; the time is in the manifest
     } catch (const std::exception& e) {
       r.status = "failed";
@@ -457,9 +458,9 @@ class DatasetRun {
     Finish(r);
   }
 
-  // A written scene's capture, for the next scene's frame to reuse (GenerateScene), or none.
-  // At most one per worker waits here: a worker takes one before each scene and its writer
-  // gives one back after each.
+  // A written scene's capture, for the next frame to reuse (GenerateScene, once settled), or
+  // none. A worker takes one per scene and its writer gives one back per scene, so no more wait
+  // here than there are workers.
   Capture TakeCapture() {
     std::lock_guard<std::mutex> lock(mutex_);
     if (spare_captures_.empty()) return {};

@@ -2,6 +2,7 @@
 // One scene from a spec: generate tubes, settle them, render the sensor, fill the ground
 // truth (DESIGN §2), and write the scene folder (DESIGN §7).
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -37,11 +38,12 @@ struct GeneratedScene {
 
 /// Generate → settle → render → visibility. Deterministic in spec (and so in spec.seed):
 /// the sub-seeds of each stage derive from spec.seed (random.h SubSeed). `spec_dir` resolves
-/// relative paths in the spec (mesh generator). `recycled`: a capture whose buffers the frame
-/// reuses (a run of scenes of one sensor saves allocating and faulting in ~53 MB per scene);
-/// every pixel is written, so the scene does not depend on it.
+/// relative paths in the spec (mesh generator). `recycled`, if set, is called once settling is
+/// done and gives a capture whose buffers the frame reuses (a run of scenes of one sensor saves
+/// allocating and faulting in ~53 MB per scene); every pixel is written, so the scene does not
+/// depend on it.
 GeneratedScene GenerateScene(const SceneSpec& spec, const std::filesystem::path& spec_dir = {},
-                             Capture recycled = {});
+                             const std::function<Capture()>& recycled = {});
 
 /// Render an existing ground truth (tubes and poses fixed) with `sensor`; fills the
 /// visibility figures of the returned truth. Used by `tangle render` and the Leão import.
