@@ -272,6 +272,35 @@ TEST(SensorDeterminism, OneAndTwoThreadsGiveByteIdenticalFrames) {
   EXPECT_EQ(one.gray, two.gray);
 }
 
+TEST(SensorDeterminism, AReusedCaptureGivesTheFrameOfAFreshOne) {
+  // Datasets render each scene into the buffers of an earlier one (GenerateScene's recycled
+  // capture): every pixel must be written, whatever the buffers held.
+  const GroundTruth truth = ThreeTubeScene();
+  SensorSimulator sim(truth);
+  sim.Commit();
+  const SensorSpec sensor = ZividSensor(0.85);
+  const Capture fresh = sim.Render(sensor, 5);
+  Capture reused = sim.Render(ZividSensor(0.6), 6);  // another frame of the same size
+  std::memset(reused.points.data(), 0x7f, reused.size() * sizeof(Vec3f));
+  std::memset(reused.depth_m.data(), 0x55, reused.size() * sizeof(float));
+  std::memset(reused.depth_exact_m.data(), 0x33, reused.size() * sizeof(float));
+  std::fill(reused.labels.begin(), reused.labels.end(), std::uint16_t{0xBEEF});
+  std::fill(reused.gray.begin(), reused.gray.end(), std::uint8_t{0xAA});
+  const std::uint16_t* labels_before = reused.labels.data();
+  sim.Render(sensor, 5, &reused);
+  EXPECT_EQ(reused.labels.data(), labels_before);  // the buffers were reused, not replaced
+  ASSERT_EQ(fresh.size(), reused.size());
+  EXPECT_EQ(std::memcmp(fresh.points.data(), reused.points.data(), fresh.size() * sizeof(Vec3f)),
+            0);
+  EXPECT_EQ(std::memcmp(fresh.depth_m.data(), reused.depth_m.data(), fresh.size() * sizeof(float)),
+            0);
+  EXPECT_EQ(std::memcmp(fresh.depth_exact_m.data(), reused.depth_exact_m.data(),
+                        fresh.size() * sizeof(float)),
+            0);
+  EXPECT_EQ(fresh.labels, reused.labels);
+  EXPECT_EQ(fresh.gray, reused.gray);
+}
+
 TEST(SensorDeterminism, FramesDoNotDependOnTheCpuKernels) {
   // Embree picks SSE, AVX2 or AVX-512 kernels by CPU, and so do tangle's ray-capsule kernels
   // (8, 4 or 2 rays per instruction); a dataset sharded over a cluster of mixed CPUs must
