@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <deque>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <sstream>
@@ -15,6 +17,7 @@
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/random.h"
 #include "tangle/sim/mesh.h"
+#include "tangle/sim/physics_diagnostics.h"
 
 namespace tangle {
 namespace {
@@ -148,6 +151,41 @@ class World {
     return false;
   }
 
+  /// Fastest body: largest linear [m/s] and angular [rad/s] speed.
+  std::pair<double, double> MaxSpeeds() const {
+    double v = 0.0, w = 0.0;
+    for (const auto& b : bodies_) {
+      v = std::max(v, static_cast<double>(b->getLinearVelocity().length()));
+      w = std::max(w, static_cast<double>(b->getAngularVelocity().length()));
+    }
+    return {v, w};
+  }
+
+  /// Wakes every tube in place with zero velocity, keeping or dropping the contact state as
+  /// `contacts` says (RestartContacts, physics_diagnostics.h).
+  void WakeInPlace(RestartContacts contacts) {
+    if (contacts == RestartContacts::kImpulsesCleared) {
+      for (int m = 0; m < dispatcher_->getNumManifolds(); ++m) {
+        btPersistentManifold* manifold = dispatcher_->getManifoldByIndexInternal(m);
+        for (int c = 0; c < manifold->getNumContacts(); ++c) {
+          btManifoldPoint& cp = manifold->getContactPoint(c);
+          cp.m_appliedImpulse = 0.0f;
+          cp.m_appliedImpulseLateral1 = 0.0f;
+          cp.m_appliedImpulseLateral2 = 0.0f;
+        }
+      }
+    }
+    for (auto& b : bodies_) {
+      if (contacts == RestartContacts::kManifoldsCleared) {
+        world_->getBroadphase()->getOverlappingPairCache()->cleanProxyFromPairs(
+            b->getBroadphaseHandle(), dispatcher_.get());
+      }
+      b->activate(true);
+      b->setLinearVelocity(btVector3(0, 0, 0));
+      b->setAngularVelocity(btVector3(0, 0, 0));
+    }
+  }
+
   /// Deepest contact [m] over all manifolds after a fresh collision pass (0 if none).
   double MaxPenetration() {
     world_->performDiscreteCollisionDetection();
@@ -186,13 +224,16 @@ struct RunOutcome {
 
 /// Steps until every body is at rest or time_limit_s passed; with `fixed_s` >= 0 steps
 /// exactly that long instead (at_rest then says whether the pile was at rest at the end).
-RunOutcome RunUntilRest(World& world, const PhysicsParams& params, double fixed_s = -1.0) {
+/// `each`, if set, is called after every step.
+RunOutcome RunUntilRest(World& world, const PhysicsParams& params, double fixed_s = -1.0,
+                        const std::function<void()>& each = {}) {
   RunOutcome out;
   const double limit_s = fixed_s >= 0.0 ? fixed_s : params.time_limit_s;
   const auto max_steps = static_cast<long>(std::llround(limit_s * params.rate_hz));
   const double dt = 1.0 / params.rate_hz;
   for (long step = 0; step < max_steps; ++step) {
     world.Step();
+    if (each) each();
     out.simulated_s += dt;
     if (world.AnyNonFinite()) {
       out.non_finite = true;
@@ -349,6 +390,14 @@ void ValidateInputs(const std::vector<TubeGeometry>& tubes, const Bin& bin,
   ValidatePhysicsParams(params, fn + ": physics", radius_m);
 }
 
+/// Read-only hooks into SettleTubes for DiagnoseRestart: `last_wave_step` after every step of
+/// an attempt's last wave, `passed` on the attempt that passed its checks (its world still
+/// alive). Bodies are added in tube order, so body i is tube i.
+struct SettleProbe {
+  std::function<void(const World&)> last_wave_step;
+  std::function<void(World&)> passed;
+};
+
 /// Resettle and HoldPile: the bodies start at `initial` with zero velocity.
 SettleResult RunFromPoses(const std::vector<TubeGeometry>& tubes, const std::vector<Pose>& initial,
                           const Bin& bin, const PhysicsParams& params, double fixed_s,
@@ -389,18 +438,9 @@ SettleResult RunFromPoses(const std::vector<TubeGeometry>& tubes, const std::vec
   return result;
 }
 
-}  // namespace
-
-double TubeMass(const TubeGeometry& tube, const PhysicsParams& params) {
-  return ComputeMass(tube, params).mass_kg;
-}
-
-void ValidatePhysicsParams(const PhysicsParams& p, const std::string& where, double tube_radius_m) {
-  p.Validate(where, tube_radius_m);
-}
-
-SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
-                         const PhysicsParams& params, std::uint64_t seed) {
+SettleResult SettleWithProbe(const std::vector<TubeGeometry>& tubes, const Bin& bin,
+                             const PhysicsParams& params, std::uint64_t seed,
+                             const SettleProbe* probe) {
   ValidateInputs(tubes, bin, params, "SettleTubes");
   const auto wall_start = std::chrono::steady_clock::now();
   std::vector<MassProperties> mass;
@@ -431,7 +471,11 @@ SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
         body_tube.push_back(indices[k]);
         start[indices[k]] = poses[k];
       }
-      outcome = RunUntilRest(world, params);
+      std::function<void()> each;
+      if (probe && probe->last_wave_step && w == waves - 1) {
+        each = [&world, probe] { probe->last_wave_step(world); };
+      }
+      outcome = RunUntilRest(world, params, -1.0, each);
       simulated += outcome.simulated_s;
       all_rest = all_rest && outcome.at_rest;
       if (outcome.lost || outcome.non_finite) break;
@@ -452,6 +496,7 @@ SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
     if (failure.empty()) {
       result.report.note = notes;
       passed = true;
+      if (probe && probe->passed) probe->passed(world);
       break;
     }
     notes += (notes.empty() ? "" : "; ") + std::string("attempt ") + std::to_string(attempt) +
@@ -468,6 +513,76 @@ SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
   result.report.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;
+}
+
+/// Farthest centreline node [m] of each tube between two sets of poses.
+std::vector<double> NodeMotion(const std::vector<TubeGeometry>& tubes, const std::vector<Pose>& a,
+                               const std::vector<Pose>& b) {
+  std::vector<double> motion(tubes.size(), 0.0);
+  for (std::size_t i = 0; i < tubes.size(); ++i) {
+    const std::vector<Vec3> from = tubes[i].NodesIn(a[i]);
+    const std::vector<Vec3> to = tubes[i].NodesIn(b[i]);
+    for (std::size_t k = 0; k < from.size(); ++k) {
+      motion[i] = std::max(motion[i], (to[k] - from[k]).norm());
+    }
+  }
+  return motion;
+}
+
+std::vector<Pose> Poses(const World& world) {
+  std::vector<Pose> poses;
+  for (int b = 0; b < world.size(); ++b) poses.push_back(world.TubePose(b));
+  return poses;
+}
+
+}  // namespace
+
+double TubeMass(const TubeGeometry& tube, const PhysicsParams& params) {
+  return ComputeMass(tube, params).mass_kg;
+}
+
+void ValidatePhysicsParams(const PhysicsParams& p, const std::string& where, double tube_radius_m) {
+  p.Validate(where, tube_radius_m);
+}
+
+SettleResult SettleTubes(const std::vector<TubeGeometry>& tubes, const Bin& bin,
+                         const PhysicsParams& params, std::uint64_t seed) {
+  return SettleWithProbe(tubes, bin, params, seed, nullptr);
+}
+
+RestartDiagnosis DiagnoseRestart(const std::vector<TubeGeometry>& tubes, const Bin& bin,
+                                 const PhysicsParams& params, std::uint64_t seed,
+                                 RestartContacts contacts, double hold_s) {
+  if (!std::isfinite(hold_s) || hold_s < 0.0) {
+    throw InputError("DiagnoseRestart: hold_s must be finite and >= 0, got " + Num(hold_s));
+  }
+  // The speeds of the last deactivation time's steps before the pile slept, and the poses
+  // from before the first of those steps to after the last.
+  const auto window = static_cast<std::size_t>(std::llround(kDeactivationTime_s * params.rate_hz));
+  std::deque<std::vector<Pose>> poses;
+  std::deque<std::pair<double, double>> speeds;
+  RestartDiagnosis d;
+  SettleProbe probe;
+  probe.last_wave_step = [&](const World& world) {
+    poses.push_back(Poses(world));
+    speeds.push_back(world.MaxSpeeds());
+    if (poses.size() > window + 1) poses.pop_front();
+    if (speeds.size() > window) speeds.pop_front();
+  };
+  probe.passed = [&](World& world) {
+    for (const auto& [v, w] : speeds) {
+      d.window_max_speed_m_s = std::max(d.window_max_speed_m_s, v);
+      d.window_max_angular_rad_s = std::max(d.window_max_angular_rad_s, w);
+    }
+    if (!poses.empty()) d.window_node_motion_m = NodeMotion(tubes, poses.front(), poses.back());
+    const std::vector<Pose> before = Poses(world);
+    world.WakeInPlace(contacts);
+    const RunOutcome held = RunUntilRest(world, params, hold_s);
+    d.woken_node_motion_m = NodeMotion(tubes, before, Poses(world));
+    d.asleep_after_hold = held.at_rest;
+  };
+  d.settle = SettleWithProbe(tubes, bin, params, seed, &probe);
+  return d;
 }
 
 SettleResult Resettle(const std::vector<TubeGeometry>& tubes,

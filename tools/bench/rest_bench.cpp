@@ -7,8 +7,12 @@
 // resettle of the shipped Leão 2022 scenes (median and p90 of the farthest-node motion over all
 // their tubes), beside each scene's upstream contacts (deepest overlap, tubes touching nothing).
 // Usage: rest_bench [--seeds N] [--first-seed S] [--leao DIR | --no-leao] [--no-creep]
-//                   [--hold S] [FIELD=VALUE ...]
-// --hold sets the creep test's hold time (default 2 s).
+//                   [--restart] [--hold S] [FIELD=VALUE ...]
+// --hold sets the creep test's hold time (default 2 s). --restart takes the restart creep of
+// each 30-tube pile apart (DiagnoseRestart): its motion and fastest body over the last 0.5 s
+// before Bullet put it to sleep, and its creep when woken in its own world with the contacts
+// kept, their impulses cleared, the manifolds cleared, beside the creep in a new world
+// (HoldPile); one line per seed, then median / max over the seeds.
 // FIELD=VALUE sets a physics field of the spec (e.g. rate_hz=480 solver_iterations=10),
 // parsed as the spec file would be.
 #include <algorithm>
@@ -25,6 +29,7 @@
 #include "tangle/scenes/leao2022.h"
 #include "tangle/scenes/scene_spec.h"
 #include "tangle/sim/physics.h"
+#include "tangle/sim/physics_diagnostics.h"
 #include "tangle/sim/tube_generator.h"
 
 namespace {
@@ -44,6 +49,7 @@ struct Options {
   int first_seed = 1;
   std::string leao = TANGLE_SOURCE_DIR "/../shared/datasets/leao2022";
   bool creep = true;
+  bool restart = false;
   double hold_s = kHold_s;
   tangle::PhysicsParams physics;
 };
@@ -63,6 +69,8 @@ Options Parse(int argc, char** argv) {
       o.leao.clear();
     } else if (a == "--hold" && i + 1 < argc) {
       o.hold_s = std::atof(argv[++i]);
+    } else if (a == "--restart") {
+      o.restart = true;
     } else if (a == "--no-creep") {
       o.creep = false;
     } else if (const auto eq = a.find('='); eq != std::string::npos) {
@@ -101,6 +109,54 @@ double TrueOverlap(const std::vector<tangle::TubeGeometry>& tubes,
   return deepest;
 }
 
+/// The spec of a bench row: `count` bent tubes in a paper bin `bin_height_m` deep.
+tangle::SceneSpec RowSpec(const Options& o, int count, double bin_height_m) {
+  tangle::SceneSpec spec;
+  spec.physics = o.physics;
+  spec.tubes.count = count;
+  spec.bin.height_m = bin_height_m;
+  return spec;
+}
+
+/// The --restart rows: one line per 30-tube seed (farthest node in mm, speeds in mm/s and
+/// rad/s), then median and max over the seeds of each column.
+void RestartRows(const Options& o) {
+  using tangle::RestartContacts;
+  const tangle::SceneSpec spec = RowSpec(o, 30, 0.30);
+  std::printf("restart creep of 30-tube piles over %g s, farthest node [mm]\n", o.hold_s);
+  std::printf("%6s %10s %10s %10s %10s %10s %10s %10s\n", "seed", "last_mm", "last_v", "last_w",
+              "kept", "no_impulse", "cleared", "new_world");
+  std::vector<std::vector<double>> cols(7);
+  for (int s = o.first_seed; s < o.first_seed + o.seeds; ++s) {
+    const auto seed = static_cast<std::uint64_t>(s);
+    const auto tubes = tangle::GenerateTubes(spec.tubes, seed);
+    std::vector<double> row;
+    std::vector<tangle::Pose> settled;
+    for (const RestartContacts c : {RestartContacts::kKept, RestartContacts::kImpulsesCleared,
+                                    RestartContacts::kManifoldsCleared}) {
+      const auto d = tangle::DiagnoseRestart(tubes, spec.bin, spec.physics, seed, c, o.hold_s);
+      if (row.empty()) {
+        row = {Max(d.window_node_motion_m) * 1e3, d.window_max_speed_m_s * 1e3,
+               d.window_max_angular_rad_s};
+        settled = d.settle.T_world_tube;
+      }
+      row.push_back(Max(d.woken_node_motion_m) * 1e3);
+    }
+    const auto held = tangle::HoldPile(tubes, settled, spec.bin, spec.physics, o.hold_s);
+    row.push_back(Max(held.max_node_displacement_m) * 1e3);
+    std::printf("%6d %10.3f %10.3f %10.4f %10.3f %10.3f %10.3f %10.3f\n", s, row[0], row[1], row[2],
+                row[3], row[4], row[5], row[6]);
+    for (std::size_t k = 0; k < cols.size(); ++k) cols[k].push_back(row[k]);
+  }
+  for (const bool median : {true, false}) {
+    std::printf("%6s", median ? "median" : "max");
+    for (std::size_t k = 0; k < cols.size(); ++k) {
+      std::printf(k == 2 ? " %10.4f" : " %10.3f", median ? Median(cols[k]) : Max(cols[k]));
+    }
+    std::printf("\n");
+  }
+}
+
 void SettleRows(const Options& o) {
   std::printf("%6s %6s %8s %8s %8s %8s %8s %9s %9s %9s %9s %10s\n", "tubes", "bin_m", "cpu_med",
               "cpu_max", "sim_med", "sim_max", "redrops", "unsettled", "creep_med", "creep_max",
@@ -110,10 +166,7 @@ void SettleRows(const Options& o) {
     double bin_height_m;
   };
   for (const Row row : {Row{10, 0.20}, Row{30, 0.30}}) {
-    tangle::SceneSpec spec;
-    spec.physics = o.physics;
-    spec.tubes.count = row.count;
-    spec.bin.height_m = row.bin_height_m;
+    const tangle::SceneSpec spec = RowSpec(o, row.count, row.bin_height_m);
     std::vector<double> cpu, sim, creep, tube_creep;
     double overlap = 0.0;
     int redrops = 0, unsettled = 0;
@@ -245,6 +298,7 @@ int main(int argc, char** argv) {
         o.first_seed, o.first_seed + o.seeds - 1, o.physics.rate_hz, o.physics.solver_iterations,
         o.hold_s);
     SettleRows(o);
+    if (o.restart) RestartRows(o);
     if (!o.leao.empty()) LeaoRows(o);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rest_bench: %s\n", e.what());
