@@ -75,9 +75,8 @@ TEST(PhysicsDiagnostics, RejectsANegativeOrNonFiniteHold) {
   spec.tubes.count = 1;
   const auto tubes = GenerateTubes(spec.tubes, 1);
   for (const double hold : {-1.0, std::numeric_limits<double>::quiet_NaN()}) {
-    EXPECT_THROW(
-        DiagnoseRestart(tubes, spec.bin, spec.physics, 1, RestartContacts::kKept, hold),
-        InputError);
+    EXPECT_THROW(DiagnoseRestart(tubes, spec.bin, spec.physics, 1, RestartContacts::kKept, hold),
+                 InputError);
   }
 }
 
