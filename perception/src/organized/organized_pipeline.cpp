@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
 
 #include <tbb/task_arena.h>
 
@@ -29,22 +31,44 @@ RangeImage JoiningRangeImage(const Cloud& cloud, const OrganizedGrid& grid,
                              bool missing_pixels_cover) {
   // Every measured cell (the floor too: seen through a gap it proves the gap empty) and, with
   // missing_pixels_cover, a point just in front of the sensor on the ray of every pixel
-  // without a measurement.
+  // without a measurement, and of every pixel of a margin around the image: a tube along the
+  // image's edge has its axis, and so its joints' gaps, just outside the field of view, where
+  // the sensor saw nothing either.
   std::vector<Vec3f> visible;
   visible.reserve(grid.size());
   const PinholeProjection& gp = grid.projection;
   constexpr float kNearDepth_m = 0.01f;
+  float nearest_m = std::numeric_limits<float>::infinity();
   for (int i = 0; i < static_cast<int>(grid.size()); ++i) {
     const Vec3f& p = cloud.points[grid.InputIndex(i)];
     if (p.allFinite()) {
       visible.push_back(p);
-    } else if (missing_pixels_cover) {
-      const float u = static_cast<float>(i % grid.width), v = static_cast<float>(i / grid.width);
-      visible.emplace_back(static_cast<float>((u - gp.cx) / gp.fx) * kNearDepth_m,
-                           static_cast<float>((v - gp.cy) / gp.fy) * kNearDepth_m, kNearDepth_m);
+      nearest_m = std::min(nearest_m, p.z());
     }
   }
-  return RangeImage(gp, visible);
+  if (!missing_pixels_cover) return RangeImage(gp, visible);
+  // The margin: a tube radius, the visibility disc and the fitted ends' overshoot, at the
+  // nearest depth measured.
+  constexpr double kMargin_m = 0.05;
+  const int margin = std::isfinite(nearest_m) && nearest_m > 0
+                         ? static_cast<int>(std::ceil(gp.fx * kMargin_m / nearest_m))
+                         : 0;
+  PinholeProjection padded = gp;
+  padded.cx += margin;
+  padded.cy += margin;
+  padded.width += 2 * margin;
+  padded.height += 2 * margin;
+  for (int v = 0; v < padded.height; ++v) {
+    for (int u = 0; u < padded.width; ++u) {
+      const int gu = u - margin, gv = v - margin;
+      const bool inside = gu >= 0 && gv >= 0 && gu < grid.width && gv < grid.height;
+      if (inside && cloud.points[grid.InputIndex(gv * grid.width + gu)].allFinite()) continue;
+      visible.emplace_back(static_cast<float>((u - padded.cx) / padded.fx) * kNearDepth_m,
+                           static_cast<float>((v - padded.cy) / padded.fy) * kNearDepth_m,
+                           kNearDepth_m);
+    }
+  }
+  return RangeImage(padded, visible);
 }
 
 OrganizedPipeline::OrganizedPipeline(const OrganizedParams& params) : params_(params) {

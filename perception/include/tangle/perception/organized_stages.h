@@ -134,8 +134,9 @@ bool RefineCylinder(const std::vector<Vec3f>& points, int iterations, bool refin
 
 /// Stage 6a: the range image of the joining's visibility test, on the grid's camera: every
 /// measured cell (floor included) and, with `missing_pixels_cover`, a point 1 cm in front of
-/// the sensor on the ray of every cell without a measurement (nothing seen there cannot show
-/// a gap empty).
+/// the sensor on the ray of every cell without a measurement and of every cell of a 5 cm
+/// margin (at the nearest measured depth) around the image (nothing seen there cannot show a
+/// gap empty). With the margin the image's projection is the grid's shifted by it.
 RangeImage JoiningRangeImage(const Cloud& cloud, const OrganizedGrid& grid,
                              bool missing_pixels_cover);
 
