@@ -26,6 +26,7 @@
 
 #include "tangle/perception/bin_model.h"
 #include "tangle/perception/evaluation.h"
+#include "tangle/perception/join_evidence.h"
 #include "tangle/perception/organized_pipeline.h"
 #include "tangle/perception/tube_joining.h"
 #include "tangle/scenes/capture.h"
@@ -133,9 +134,12 @@ void WritePairs(const SceneRun& r, const OrganizedPipeline& pipeline, std::ofstr
       const bool visible = GapIsCovered(image, a, b, jp.visibility_radius_m);
       const double behind = GapBehindFraction(
           image, a, oa, b, ob, 0.5 * (ca.radius_m + cb.radius_m), jp.behind_tolerance_m);
+      const double angular = AngularDistanceDeg(a, oa, b, ob);
       char row[256];
-      std::snprintf(row, sizeof row, "%s,%d,%d,%.5f,%d,%.4f,%d\n", name.c_str(), ea, eb, euclid,
-                    visible ? 1 : 0, behind, joined.count({ea, eb}) ? 1 : 0);
+      std::snprintf(row, sizeof row, "%s,%d,%d,%d,%d,%.5f,%.1f,%.5f,%d,%.4f,%d\n", name.c_str(), ea,
+                    eb, r.labels[ea / 2].label, r.labels[eb / 2].label, euclid, angular,
+                    AxisSkew(a, oa, b, ob), visible ? 1 : 0, behind,
+                    joined.count({ea, eb}) ? 1 : 0);
       pair_csv << row;
     }
   }
@@ -152,16 +156,22 @@ void WritePerceived(const SceneRun& r, std::ofstream& perceived_csv) {
     const PerceivedTube& pt = result.tubes[j];
     const PerceivedTubeMetrics& pm = m.perceived[j];
     std::set<int> tube_labels;
+    std::string members;  // fitted cylinder:label in the tube's order ('?' a split piece)
     int bridges = 0, degree3 = 0;
     for (const Cylinder& c : pt.cylinders) {
       if (c.inlier_count == 0) {
         ++bridges;
         continue;
       }
+      std::string member = "?";
       for (int i = 0; i < n; ++i) {
         const Cylinder& f = d.cylinders[i].cylinder;
-        if ((f.centre - c.centre).norm() < 1e-9) tube_labels.insert(labels[i].label);
+        if ((f.centre - c.centre).norm() < 1e-9) {
+          tube_labels.insert(labels[i].label);
+          member = std::to_string(i) + ':' + std::to_string(labels[i].label);
+        }
       }
+      members += (members.empty() ? "" : " ") + member;
     }
     std::vector<int> degree(pt.nodes.size(), 0);
     for (const auto& pn : pt.piece_nodes) {
@@ -171,7 +181,7 @@ void WritePerceived(const SceneRun& r, std::ofstream& perceived_csv) {
     for (const int g : degree) degree3 += g >= 3;
     perceived_csv << name << ',' << j << ',' << (pm.pure ? 1 : 0) << ',' << pt.cylinders.size()
                   << ',' << pm.cylinders_lying << ',' << bridges << ',' << tube_labels.size() << ','
-                  << degree3 << ',' << pt.length_m << '\n';
+                  << degree3 << ',' << pt.length_m << ',' << members << '\n';
   }
 }
 
@@ -315,9 +325,9 @@ int main(int argc, char** argv) {
     std::ofstream cyl(out / "cylinders.csv"), pairs(out / "pairs.csv"), tubes(out / "tubes.csv");
     cyl << "scene,cyl,segment,x0,y0,z0,x1,y1,z1,radius,length,inliers,label,share,second,"
            "second_share,arc_deg,arc_gap_deg\n";
-    pairs << "scene,ea,eb,euclid,visible,behind,joined\n";
+    pairs << "scene,ea,eb,label_a,label_b,euclid,angular_deg,skew,visible,behind,joined\n";
     std::ofstream perceived(out / "perceived.csv");
-    perceived << "scene,tube,pure,cylinders,lying,bridges,labels,branch_points,length\n";
+    perceived << "scene,tube,pure,cylinders,lying,bridges,labels,branch_points,length,members\n";
     tubes << "scene,tube,status,reason,visible_fraction,visible_length,cylinders,chains,merged,"
              "coverage,pure_coverage,best_single,pure_tubes,cells_invalid,cells_no_region,"
              "cells_foreign_region,cells_unfitted,cells_inlier\n";
