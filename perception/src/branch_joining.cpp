@@ -53,6 +53,9 @@ void Consider(const std::vector<PerceivedTube>& tubes, const std::vector<TubeGra
       const int leaf = gb.piece_nodes[piece_b][side];
       if (degree_b[leaf] != 1) continue;
       const Cylinder& cb = tb.cylinders[piece_b];
+      // A piece shorter than the tube's radius has no axis to aim by (a fragment), as in the
+      // joint order (joint_joining.cpp).
+      if (!(cb.length_m >= cb.radius_m)) continue;
       const Vec3 along = cb.end1 - cb.end0;
       if (!(along.norm() > kTiny_m)) continue;
       const Vec3 out = (side == 1 ? along : Vec3(-along)).normalized();

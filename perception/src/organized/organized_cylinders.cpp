@@ -281,6 +281,35 @@ double NormalArc(const RegionCells& cells, const std::vector<int>& piece, const 
   return angle[hi_q] - angle[lo_q];
 }
 
+// Whether a short piece is a tube's hemispherical end cap rather than a cylinder: a sphere of
+// the tube's radius stays within distance_m of a cylinder of that radius through its centre
+// over a band 2 sqrt(2 r d - d^2) long (13.6 mm for 12.5 mm and 2 mm), in any direction, so
+// the cap of a tube standing up in the pile yields such pieces. On a cylinder each cell's
+// axis point p - r n lies on the axis beside the cell, spanning the piece; on a sphere every
+// axis point is the centre. A piece within that band whose axis points span less than half
+// of what its cells span along the axis is a cap (10-90 % quantiles of both).
+bool IsEndCap(const RegionCells& cells, const std::vector<int>& piece, const Line& best, double r) {
+  const double d = cells.params.distance_m;
+  const double band = 2.0 * std::sqrt(std::max(0.0, 2.0 * r * d - d * d));
+  if (piece.size() < 10) return false;
+  std::vector<double> at, axis_at;
+  at.reserve(piece.size());
+  axis_at.reserve(piece.size());
+  for (const int k : piece) {
+    const Vec3 p = cells.pts[k].cast<double>();
+    at.push_back((p - best.c).dot(best.d));
+    axis_at.push_back((p - r * cells.nrm[k].cast<double>() - best.c).dot(best.d));
+  }
+  auto span = [](std::vector<double>& v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() - 1 - v.size() / 10] - v[v.size() / 10];
+  };
+  const double cell_span = span(at);
+  if (!(cell_span <= band)) return false;
+  constexpr double kCapSpanRatio = 0.5;
+  return span(axis_at) < kCapSpanRatio * cell_span;
+}
+
 // The cells for the next round: outside this fit's piece and, when it was accepted, outside
 // its enlarged cylinder (paper §3.2), so that cylinders of one region do not overlap.
 std::vector<int> CellsLeft(const RegionCells& cells, const std::vector<int>& remaining,
@@ -350,6 +379,7 @@ std::vector<OrganizedCylinder> FitRegionCylinders(const OrganizedGrid& grid,
       oc.inliers.reserve(piece.size());
       for (const int k : piece) oc.inliers.push_back(region[k]);
       std::sort(oc.inliers.begin(), oc.inliers.end());
+      oc.end_cap = params.reject_end_caps && IsEndCap(cells, piece, best, r);
       found.push_back(std::move(oc));
     }
     // A rejected fit clears its piece too.

@@ -78,6 +78,7 @@ void FitFields(V& v, F& f) {
   v.Degrees("min_arc_deg", f.min_arc_rad, AngleIn{0.0, kPi, false, true, "[0°, 180°)"});
   v.Degrees("sliver_arc_deg", f.sliver_arc_rad, AngleIn{0.0, kPi, false, true, "[0°, 180°)"});
   v("sliver_length_m", f.sliver_length_m, NonNegative{});
+  v("reject_end_caps", f.reject_end_caps);
   v("clear_radius_m", f.clear_radius_m, Positive{});
   v("clear_extension_m", f.clear_extension_m, NonNegative{});
   v("refine_iterations", f.refine_iterations, NonNegative{});
@@ -92,6 +93,7 @@ void OrganizedJoiningFields(V& v, J& j) {
   detail::JoiningFields(v, j.paper);
   detail::JoiningLimitFields(v, j.paper);
   v("missing_pixels_cover", j.missing_pixels_cover);
+  v("absorb_fragments", j.absorb_fragments);
   v("max_skew_m", j.evidence.max_skew_m, NonNegative{});
   v("max_skew_per_gap", j.evidence.max_skew_per_gap, NonNegative{});
   v("skew_min_gap_m", j.evidence.min_gap_m, NonNegative{});

@@ -10,6 +10,7 @@
 #include "tangle/perception/joint_joining.h"
 #include "tangle/perception/paper_pipeline.h"
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/geometry.h"
 #include "tangle/scenes/random.h"
 
 namespace tangle {
@@ -23,6 +24,75 @@ constexpr std::uint64_t kSeedFloor = 21;
 
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
+}
+
+// Chains of end caps alone (OrganizedCylinder::end_cap) that no branch link touches are
+// removed: the top of a tube standing up in the pile, whose axis no piece shows.
+void DropCapChains(const std::vector<OrganizedCylinder>& fitted, JointJoins* joins) {
+  std::vector<char> linked(fitted.size(), 0);
+  for (const BranchLink& l : joins->branches) {
+    linked[l.end / 2] = 1;
+    linked[l.cylinder] = 1;
+  }
+  std::vector<JoinedTube> kept;
+  kept.reserve(joins->tubes.size());
+  for (JoinedTube& t : joins->tubes) {
+    bool caps_alone = !t.cylinders.empty();
+    for (const int c : t.cylinders) caps_alone = caps_alone && fitted[c].end_cap && !linked[c];
+    if (!caps_alone) kept.push_back(std::move(t));
+  }
+  joins->tubes = std::move(kept);
+}
+
+// A tube made only of fitted pieces shorter than their radius (fragments: no axis of their own)
+// whose pieces' centres lie within a radius of another tube's piece is a bit of that tube's
+// surface that the fitting cut off (in a bend, at a crossing): its points go to that tube
+// and it is no tube of its own. Two tubes that do not interpenetrate keep their axes two
+// radii apart, so a fragment on another tube is not absorbed. Tubes keep their order.
+void AbsorbFragments(std::vector<PerceivedTube>* tubes) {
+  auto is_fragment = [](const PerceivedTube& t) {
+    if (t.cylinders.empty()) return false;
+    for (const Cylinder& c : t.cylinders) {
+      if (c.inlier_count == 0 || !(c.length_m < c.radius_m)) return false;
+    }
+    return true;
+  };
+  const int n = static_cast<int>(tubes->size());
+  std::vector<int> host(n, -1);
+  for (int f = 0; f < n; ++f) {
+    const PerceivedTube& frag = (*tubes)[f];
+    if (!is_fragment(frag)) continue;
+    double best = std::numeric_limits<double>::infinity();
+    for (int t = 0; t < n; ++t) {
+      if (t == f || host[t] >= 0 || is_fragment((*tubes)[t])) continue;
+      double worst = 0;  // the farthest fragment piece from this tube
+      for (const Cylinder& c : frag.cylinders) {
+        double nearest = std::numeric_limits<double>::infinity();
+        for (const Cylinder& p : (*tubes)[t].cylinders) {
+          nearest = std::min(nearest, PointSegmentDistance(c.centre, p.end0, p.end1));
+        }
+        worst = std::max(worst, nearest - c.radius_m);
+      }
+      if (worst <= 0 && worst < best) {
+        best = worst;
+        host[f] = t;
+      }
+    }
+  }
+  std::vector<PerceivedTube> kept;
+  kept.reserve(n);
+  for (int f = 0; f < n; ++f) {
+    if (host[f] < 0) continue;
+    std::vector<int>& into = (*tubes)[host[f]].point_indices;
+    const std::vector<int>& from = (*tubes)[f].point_indices;
+    std::vector<int> merged(into.size() + from.size());
+    std::merge(into.begin(), into.end(), from.begin(), from.end(), merged.begin());
+    into = std::move(merged);
+  }
+  for (int t = 0; t < n; ++t) {
+    if (host[t] < 0) kept.push_back(std::move((*tubes)[t]));
+  }
+  *tubes = std::move(kept);
 }
 
 }  // namespace
@@ -158,6 +228,7 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, const BinMo
   JointJoins joins =
       JoinChainsAndBranches(cylinders, &range_image, params_.joining.paper, params_.branches,
                             &d.joining, &d.branches, MakeJoinTest(params_.joining.evidence));
+  if (params_.fitting.reject_end_caps) DropCapChains(d.cylinders, &joins);
   d.chains = std::move(joins.tubes);
   const std::vector<JoinedTube>& joined = d.chains;
 
@@ -178,7 +249,9 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, const BinMo
   result.tubes.resize(joined.size());
   for (std::size_t i = 0; i < d.point_owner.size(); ++i) {
     const int c = d.point_owner[i];
-    if (c >= 0) result.tubes[tube_of_cylinder[c]].point_indices.push_back(static_cast<int>(i));
+    if (c >= 0 && tube_of_cylinder[c] >= 0) {
+      result.tubes[tube_of_cylinder[c]].point_indices.push_back(static_cast<int>(i));
+    }
   }
   for (std::size_t t = 0; t < joined.size(); ++t) {
     PerceivedTube& tube = result.tubes[t];
@@ -201,6 +274,7 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, const BinMo
     }
   }
   AttachBranches(&result.tubes, cylinders, joined, joins.branches, params_.branches, &d.branches);
+  if (params_.joining.absorb_fragments) AbsorbFragments(&result.tubes);
   const auto t4 = Clock::now();
 
   std::vector<char> has_cylinder(d.regions.size(), 0);

@@ -133,6 +133,12 @@ struct OrganizedFitParams {
   /// (>= 37 cm). sliver_length_m = 0: every piece needs min_arc_rad.
   double sliver_arc_rad = 0.4363323129985824;  ///< [rad] 25°
   double sliver_length_m = 0.10;               ///< [m]
+  /// A piece no longer than the band over which a sphere of radius_m stays within distance_m
+  /// of a cylinder (13.6 mm) whose cells' axis points (p - r n) collapse to a point instead of
+  /// spanning the piece is a tube's hemispherical end cap. Joined to a piece of its tube it
+  /// is that tube's end; a chain of caps alone (the top of a tube standing up in the pile,
+  /// whose axis no piece shows) is no tube: its points stay unassigned.
+  bool reject_end_caps = true;
   /// As the paper: remaining cells within this enlarged cylinder are removed after a fit, so
   /// that cylinders of one region do not overlap. The paper's 1 cm extension cleared the
   /// start of every bend: 3 mm gave 9.17 instead of 9.0 correct of 10 on the validation
@@ -183,6 +189,10 @@ struct OrganizedJoiningParams {
   bool missing_pixels_cover = true;
   /// Whether a pair's geometry can be one tube (join_evidence.h).
   JoinEvidenceParams evidence;
+  /// After joining, a tube of fitted pieces all shorter than their radius (fragments cut off
+  /// in a bend or at a crossing) lying within a radius of another tube's piece gives its
+  /// points to that tube instead of staying a tube of its own.
+  bool absorb_fragments = true;
   /// Bridges (BridgeGap): a joint's gap up to this long is filled by inferred pieces along
   /// the smooth curve tangent to both cylinders, so that a perceived tube follows its bends
   /// (a straight cylinder fitted with 2 mm tolerance stops about 27° into a bend of 6 cm

@@ -104,6 +104,9 @@ struct OrganizedCylinder {
   Cylinder cylinder;
   int segment = -1;          ///< region it was fitted in
   std::vector<int> inliers;  ///< grid cells, increasing
+  /// A short piece whose cells' axis points collapse to a point: a sphere, a tube's
+  /// hemispherical end cap (marked with OrganizedFitParams::reject_end_caps).
+  bool end_cap = false;
 };
 
 /// Stage 5 on one region (cells of `grid`): repeated RANSAC cylinders of radius
