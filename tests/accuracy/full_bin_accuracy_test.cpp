@@ -17,11 +17,11 @@ double Share(int part, int whole) { return whole > 0 ? static_cast<double>(part)
 
 TEST(FullBinAccuracy, TwentyTubesOrganized) {
   const CountResult r = RunCount("organized", 20, "full_bin");
-  // Measured (seeds 101/202/303, piles asleep after 0.5 s on merged physics capsules, with
-  // the join skew test and the short-sliver arc): 10, 10, 11 of 20 correct (31 of 60, 0.517),
-  // pickable 8 of 10, 8 of 9, 10 of 10 (26 of 29, 0.897), micro-recall 0.946, 0.923, 0.938
-  // (mean 0.936). Margins: one tube of one scene (1/60, 1/29), 0.02 micro-recall.
-  constexpr double kMinCorrectShare = 0.50;
+  // Measured (seeds 101/202/303, with the end caps of standing tubes and the fragments in
+  // bends no tubes of their own): 10, 11, 11 of 20 correct (32 of 60, 0.533), pickable 8 of
+  // 10, 8 of 9, 10 of 10 (26 of 29, 0.897), micro-recall 0.946, 0.923, 0.938 (mean 0.936).
+  // Margins: one tube of one scene (1/60, 1/29), 0.02 micro-recall.
+  constexpr double kMinCorrectShare = 0.51;
   constexpr double kMinPickableShare = 0.86;
   constexpr double kMinMicroRecall = 0.91;
   EXPECT_GE(Share(r.correct, r.visible), kMinCorrectShare);
@@ -31,13 +31,12 @@ TEST(FullBinAccuracy, TwentyTubesOrganized) {
 
 TEST(FullBinAccuracy, ThirtyTubesOrganized) {
   const CountResult r = RunCount("organized", 30, "full_bin");
-  // Measured (seeds 101/202/303, piles asleep after 0.5 s on merged physics capsules, with
-  // the join skew test and the short-sliver arc): 11, 14, 11 of 30, 29, 29 visible correct
-  // (36 of 88, 0.409), pickable 8 of 9, 7 of 9, 10 of 10 (25 of 28, 0.893), micro-recall
-  // 0.932, 0.937, 0.941 (mean 0.937). Margins: one tube of one scene (1/88, 1/28), 0.02
-  // micro-recall.
-  constexpr double kMinCorrectShare = 0.39;
-  constexpr double kMinPickableShare = 0.85;
+  // Measured (seeds 101/202/303, with the end caps of standing tubes and the fragments in
+  // bends no tubes of their own): 11, 15, 11 of 30, 29, 29 visible correct (37 of 88,
+  // 0.420), pickable 8 of 9, 8 of 9, 10 of 10 (26 of 28, 0.929), micro-recall 0.932, 0.937,
+  // 0.941 (mean 0.937). Margins: one tube of one scene (1/88, 1/28), 0.02 micro-recall.
+  constexpr double kMinCorrectShare = 0.40;
+  constexpr double kMinPickableShare = 0.89;
   constexpr double kMinMicroRecall = 0.91;
   EXPECT_GE(Share(r.correct, r.visible), kMinCorrectShare);
   EXPECT_GE(Share(r.pickable_correct, r.pickable), kMinPickableShare);
@@ -45,14 +44,15 @@ TEST(FullBinAccuracy, ThirtyTubesOrganized) {
 }
 
 TEST(FullBinAccuracy, ThirtyTubesWithTheBinModelAtLeastAsWell) {
-  // The bin model removes floor and walls by geometry; it must not lose tubes. Measured: 38
-  // of 90 correct both ways (micro-recall 0.938 with the model, 0.937 without).
+  // The bin model removes floor and walls by geometry; it must not lose tubes. Measured: 36
+  // of 88 correct with the model, 37 of 88 without (docs/full_bins.md).
   const CountResult with_model = RunCount("organized", 30, "full_bin", /*bin_model=*/true);
   const CountResult without = RunCount("organized", 30, "full_bin");
-  // One tube of one scene: 1 / 90 of the correct share.
-  constexpr double kMargin = 1.0 / 90;
-  EXPECT_GE(Share(with_model.correct, with_model.visible),
-            Share(without.correct, without.visible) - kMargin);
+  // Margin: one tube of one scene, in integers (with / visible >= (without - 1) / visible).
+  EXPECT_GE(static_cast<long>(with_model.correct) * without.visible,
+            static_cast<long>(without.correct - 1) * with_model.visible)
+      << with_model.correct << " of " << with_model.visible << " with the model, "
+      << without.correct << " of " << without.visible << " without";
 }
 
 }  // namespace

@@ -72,9 +72,8 @@ TEST(BenchParamsCli, EveryPipelineRunsWithTheFilesParameters) {
   const std::string args = "bench --pipelines organized --counts 1 --scenes 1 --repeats 1";
   const CliResult plain = RunCli(args + " -o " + (scratch / "plain").string(), scratch);
   ASSERT_EQ(plain.exit_code, 0) << plain.err;
-  const CliResult with =
-      RunCli(args + " --params '" + strict.string() + "' -o " + (scratch / "with").string(),
-             scratch);
+  const CliResult with = RunCli(
+      args + " --params '" + strict.string() + "' -o " + (scratch / "with").string(), scratch);
   ASSERT_EQ(with.exit_code, 0) << with.err;
   EXPECT_EQ(CorrectOfOnlyRow(scratch / "plain" / "bench_organized.csv"), 1.0);
   EXPECT_EQ(CorrectOfOnlyRow(scratch / "with" / "bench_organized.csv"), 0.0);

@@ -165,7 +165,8 @@ void RunLeaoBench(const BenchOptions& o) {
       const bool external =
           dynamic_cast<const ExternalPipeline*>(given[p].pipeline.get()) != nullptr;
       const auto height_pipeline =
-          external ? nullptr : PipelineForHeight(BasePipelineName(name), placement.position_m.z(), o.params);
+          external ? nullptr
+                   : PipelineForHeight(BasePipelineName(name), placement.position_m.z(), o.params);
       const Pipeline& pipeline = external ? *given[p].pipeline : *height_pipeline;
       std::map<std::string, SetRow> rows;
       ExternalLog log;
