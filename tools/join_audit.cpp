@@ -6,12 +6,13 @@
 //   tangle_join_audit [--params FILE] [--bin] OUT_DIR SCENE_DIR...
 //
 // writes OUT_DIR/cylinders.csv (one row per fitted cylinder: geometry, inlier cells, the
-// label most of its inlier pixels carry and that share), OUT_DIR/pairs.csv (every end pair of
-// different cylinders within the joining's distance: sort key, the visibility test, the
-// occlusion evidence along the bridge, whether the chain joining united it) and
-// OUT_DIR/tubes.csv (per true tube: its score and why) and OUT_DIR/perceived.csv (per
-// perceived tube: pure or not, its pieces lying on a true tube, bridge pieces, how many true
-// tubes its fitted cylinders' labels name, branch points). Labels are tube indices (-1 none).
+// label most of its inlier pixels carry and that share, whether it is an end cap),
+// OUT_DIR/pairs.csv (every end pair of different cylinders within the joining's distance:
+// both labels, angular distance, axis skew, the visibility test, the occlusion evidence along
+// the bridge, whether the chain joining united it), OUT_DIR/tubes.csv (per true tube: its
+// score and why) and OUT_DIR/perceived.csv (per perceived tube: pure or not, its pieces lying
+// on a true tube, bridge pieces, how many true tubes its fitted cylinders' labels name, branch
+// points, its fitted cylinders with their labels). Labels are tube indices (-1 none).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -280,12 +281,13 @@ void Audit(const fs::path& scene, const OrganizedPipeline& pipeline, bool with_b
     const Cylinder& c = d.cylinders[i].cylinder;
     const auto [arc_deg, arc_gap_deg] = NormalSpread(d.cylinders[i], d.grid);
     char row[512];
-    std::snprintf(row, sizeof row,
-                  "%s,%d,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%.3f,%d,%.3f,%.1f,%.3f\n",
-                  name.c_str(), i, d.cylinders[i].segment, c.end0.x(), c.end0.y(), c.end0.z(),
-                  c.end1.x(), c.end1.y(), c.end1.z(), c.radius_m, c.length_m, c.inlier_count,
-                  labels[i].label, labels[i].share, labels[i].second, labels[i].second_share,
-                  arc_deg, arc_gap_deg);
+    std::snprintf(
+        row, sizeof row,
+        "%s,%d,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%.3f,%d,%.3f,%.1f,%.3f,%d\n",
+        name.c_str(), i, d.cylinders[i].segment, c.end0.x(), c.end0.y(), c.end0.z(), c.end1.x(),
+        c.end1.y(), c.end1.z(), c.radius_m, c.length_m, c.inlier_count, labels[i].label,
+        labels[i].share, labels[i].second, labels[i].second_share, arc_deg, arc_gap_deg,
+        d.cylinders[i].end_cap ? 1 : 0);
     cyl_csv << row;
   }
   WritePairs(r, pipeline, pair_csv);
@@ -324,7 +326,7 @@ int main(int argc, char** argv) {
     fs::create_directories(out);
     std::ofstream cyl(out / "cylinders.csv"), pairs(out / "pairs.csv"), tubes(out / "tubes.csv");
     cyl << "scene,cyl,segment,x0,y0,z0,x1,y1,z1,radius,length,inliers,label,share,second,"
-           "second_share,arc_deg,arc_gap_deg\n";
+           "second_share,arc_deg,arc_gap_deg,end_cap\n";
     pairs << "scene,ea,eb,label_a,label_b,euclid,angular_deg,skew,visible,behind,joined\n";
     std::ofstream perceived(out / "perceived.csv");
     perceived << "scene,tube,pure,cylinders,lying,bridges,labels,branch_points,length,members\n";
