@@ -6,12 +6,13 @@
 //   tangle_join_audit [--params FILE] [--bin] OUT_DIR SCENE_DIR...
 //
 // writes OUT_DIR/cylinders.csv (one row per fitted cylinder: geometry, inlier cells, the
-// label most of its inlier pixels carry and that share), OUT_DIR/pairs.csv (every end pair of
-// different cylinders within the joining's distance: sort key, the visibility test, the
-// occlusion evidence along the bridge, whether the chain joining united it) and
-// OUT_DIR/tubes.csv (per true tube: its score and why) and OUT_DIR/perceived.csv (per
-// perceived tube: pure or not, its pieces lying on a true tube, bridge pieces, how many true
-// tubes its fitted cylinders' labels name, branch points). Labels are tube indices (-1 none).
+// label most of its inlier pixels carry and that share, whether it is an end cap),
+// OUT_DIR/pairs.csv (every end pair of different cylinders within the joining's distance:
+// both labels, angular distance, axis skew, the visibility test, the occlusion evidence along
+// the bridge, whether the chain joining united it), OUT_DIR/tubes.csv (per true tube: its
+// score and why) and OUT_DIR/perceived.csv (per perceived tube: pure or not, its pieces lying
+// on a true tube, bridge pieces, how many true tubes its fitted cylinders' labels name, branch
+// points, its fitted cylinders with their labels). Labels are tube indices (-1 none).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -26,6 +27,7 @@
 
 #include "tangle/perception/bin_model.h"
 #include "tangle/perception/evaluation.h"
+#include "tangle/perception/join_evidence.h"
 #include "tangle/perception/organized_pipeline.h"
 #include "tangle/perception/tube_joining.h"
 #include "tangle/scenes/capture.h"
@@ -133,9 +135,12 @@ void WritePairs(const SceneRun& r, const OrganizedPipeline& pipeline, std::ofstr
       const bool visible = GapIsCovered(image, a, b, jp.visibility_radius_m);
       const double behind = GapBehindFraction(
           image, a, oa, b, ob, 0.5 * (ca.radius_m + cb.radius_m), jp.behind_tolerance_m);
+      const double angular = AngularDistanceDeg(a, oa, b, ob);
       char row[256];
-      std::snprintf(row, sizeof row, "%s,%d,%d,%.5f,%d,%.4f,%d\n", name.c_str(), ea, eb, euclid,
-                    visible ? 1 : 0, behind, joined.count({ea, eb}) ? 1 : 0);
+      std::snprintf(row, sizeof row, "%s,%d,%d,%d,%d,%.5f,%.1f,%.5f,%d,%.4f,%d\n", name.c_str(), ea,
+                    eb, r.labels[ea / 2].label, r.labels[eb / 2].label, euclid, angular,
+                    AxisSkew(a, oa, b, ob), visible ? 1 : 0, behind,
+                    joined.count({ea, eb}) ? 1 : 0);
       pair_csv << row;
     }
   }
@@ -152,16 +157,22 @@ void WritePerceived(const SceneRun& r, std::ofstream& perceived_csv) {
     const PerceivedTube& pt = result.tubes[j];
     const PerceivedTubeMetrics& pm = m.perceived[j];
     std::set<int> tube_labels;
+    std::string members;  // fitted cylinder:label in the tube's order ('?' a split piece)
     int bridges = 0, degree3 = 0;
     for (const Cylinder& c : pt.cylinders) {
       if (c.inlier_count == 0) {
         ++bridges;
         continue;
       }
+      std::string member = "?";
       for (int i = 0; i < n; ++i) {
         const Cylinder& f = d.cylinders[i].cylinder;
-        if ((f.centre - c.centre).norm() < 1e-9) tube_labels.insert(labels[i].label);
+        if ((f.centre - c.centre).norm() < 1e-9) {
+          tube_labels.insert(labels[i].label);
+          member = std::to_string(i) + ':' + std::to_string(labels[i].label);
+        }
       }
+      members += (members.empty() ? "" : " ") + member;
     }
     std::vector<int> degree(pt.nodes.size(), 0);
     for (const auto& pn : pt.piece_nodes) {
@@ -171,7 +182,7 @@ void WritePerceived(const SceneRun& r, std::ofstream& perceived_csv) {
     for (const int g : degree) degree3 += g >= 3;
     perceived_csv << name << ',' << j << ',' << (pm.pure ? 1 : 0) << ',' << pt.cylinders.size()
                   << ',' << pm.cylinders_lying << ',' << bridges << ',' << tube_labels.size() << ','
-                  << degree3 << ',' << pt.length_m << '\n';
+                  << degree3 << ',' << pt.length_m << ',' << members << '\n';
   }
 }
 
@@ -270,12 +281,13 @@ void Audit(const fs::path& scene, const OrganizedPipeline& pipeline, bool with_b
     const Cylinder& c = d.cylinders[i].cylinder;
     const auto [arc_deg, arc_gap_deg] = NormalSpread(d.cylinders[i], d.grid);
     char row[512];
-    std::snprintf(row, sizeof row,
-                  "%s,%d,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%.3f,%d,%.3f,%.1f,%.3f\n",
-                  name.c_str(), i, d.cylinders[i].segment, c.end0.x(), c.end0.y(), c.end0.z(),
-                  c.end1.x(), c.end1.y(), c.end1.z(), c.radius_m, c.length_m, c.inlier_count,
-                  labels[i].label, labels[i].share, labels[i].second, labels[i].second_share,
-                  arc_deg, arc_gap_deg);
+    std::snprintf(
+        row, sizeof row,
+        "%s,%d,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%.3f,%d,%.3f,%.1f,%.3f,%d\n",
+        name.c_str(), i, d.cylinders[i].segment, c.end0.x(), c.end0.y(), c.end0.z(), c.end1.x(),
+        c.end1.y(), c.end1.z(), c.radius_m, c.length_m, c.inlier_count, labels[i].label,
+        labels[i].share, labels[i].second, labels[i].second_share, arc_deg, arc_gap_deg,
+        d.cylinders[i].end_cap ? 1 : 0);
     cyl_csv << row;
   }
   WritePairs(r, pipeline, pair_csv);
@@ -314,10 +326,10 @@ int main(int argc, char** argv) {
     fs::create_directories(out);
     std::ofstream cyl(out / "cylinders.csv"), pairs(out / "pairs.csv"), tubes(out / "tubes.csv");
     cyl << "scene,cyl,segment,x0,y0,z0,x1,y1,z1,radius,length,inliers,label,share,second,"
-           "second_share,arc_deg,arc_gap_deg\n";
-    pairs << "scene,ea,eb,euclid,visible,behind,joined\n";
+           "second_share,arc_deg,arc_gap_deg,end_cap\n";
+    pairs << "scene,ea,eb,label_a,label_b,euclid,angular_deg,skew,visible,behind,joined\n";
     std::ofstream perceived(out / "perceived.csv");
-    perceived << "scene,tube,pure,cylinders,lying,bridges,labels,branch_points,length\n";
+    perceived << "scene,tube,pure,cylinders,lying,bridges,labels,branch_points,length,members\n";
     tubes << "scene,tube,status,reason,visible_fraction,visible_length,cylinders,chains,merged,"
              "coverage,pure_coverage,best_single,pure_tubes,cells_invalid,cells_no_region,"
              "cells_foreign_region,cells_unfitted,cells_inlier\n";
