@@ -38,6 +38,12 @@ add_executable(tangle_join_audit EXCLUDE_FROM_ALL ${CMAKE_CURRENT_SOURCE_DIR}/jo
 target_link_libraries(tangle_join_audit PRIVATE tangle::scenes tangle::perception)
 tangle_target_warnings(tangle_join_audit)
 
+# Why bin-clearing picks fail, against the entanglement truth, as CSV (docs/picking.md); a
+# development tool, never a test.
+add_executable(tangle_pick_audit EXCLUDE_FROM_ALL ${CMAKE_CURRENT_SOURCE_DIR}/pick_audit.cpp)
+target_link_libraries(tangle_pick_audit PRIVATE tangle::scenes tangle::picking)
+tangle_target_warnings(tangle_pick_audit)
+
 if(TANGLE_BUILD_BENCHMARKS)
   file(GLOB TANGLE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*_bench.cpp)
   foreach(src ${TANGLE_BENCH_SOURCES})

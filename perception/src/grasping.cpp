@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 
 #include "tangle/scenes/checks.h"
@@ -29,15 +30,26 @@ constexpr double kCoverStripFraction = 0.5;
 /// [m] a cover whose samples centre within this of the tube's centre has no side to grasp
 /// away from (a tube crossing the middle): slide_out grasps such a tube at its centre.
 constexpr double kCoverOffCentreMin_m = 0.02;
+/// [m] measured points closer than this to the bin's inside walls (or beyond them) belong to the
+/// wall, not to a tube: 10 sigma of the Zivid's depth noise at 0.85 m (0.15 mm) plus a height-map
+/// cell (2.5 mm), so the wall's face and rim are left out whatever cell they fall in.
+constexpr double kWallBand_m = 0.004;
 
 class HeightMap {
  public:
-  HeightMap(const Cloud& cloud, const Vec3& up, double cell) : up_(up.normalized()) {
+  /// The cloud's points, those with keep[i] == 0 left out when `keep` is given.
+  HeightMap(const Cloud& cloud, const Vec3& up, double cell,
+            const std::vector<char>* keep = nullptr)
+      : up_(up.normalized()) {
     e1_ = up_.unitOrthogonal();
     e2_ = up_.cross(e1_);
+    auto skip = [&](std::size_t i) {
+      return !cloud.points[i].allFinite() || (keep != nullptr && (*keep)[i] == 0);
+    };
     double min1 = std::numeric_limits<double>::infinity(), max1 = -min1, min2 = min1, max2 = -min1;
-    for (const Vec3f& pf : cloud.points) {
-      if (!pf.allFinite()) continue;
+    for (std::size_t i = 0; i < cloud.points.size(); ++i) {
+      if (skip(i)) continue;
+      const Vec3f& pf = cloud.points[i];
       const Vec3 p = pf.cast<double>();
       min1 = std::min(min1, e1_.dot(p));
       max1 = std::max(max1, e1_.dot(p));
@@ -56,9 +68,9 @@ class HeightMap {
     n2_ = static_cast<int>((max2 - min2) / cell_) + 1;
     top1_.assign(static_cast<std::size_t>(n1_) * n2_, kNegInf);
     top2_.assign(top1_.size(), kNegInf);
-    for (const Vec3f& pf : cloud.points) {
-      if (!pf.allFinite()) continue;
-      const Vec3 p = pf.cast<double>();
+    for (std::size_t i = 0; i < cloud.points.size(); ++i) {
+      if (skip(i)) continue;
+      const Vec3 p = cloud.points[i].cast<double>();
       const std::size_t k = Index(p);
       const double h = up_.dot(p);
       if (h > top1_[k]) {
@@ -136,6 +148,18 @@ class HeightMap {
 Vec3 TopNormal(const Vec3& axis, const Vec3& up) {
   const Vec3 n = up - up.dot(axis) * axis;
   return n.norm() < 1e-9 ? Vec3::Zero() : Vec3(n.normalized());
+}
+
+/// Per cloud point: 1 when it lies inside the bin's walls by more than kWallBand_m.
+std::vector<char> InsideWalls(const Cloud& cloud, const BinModel& bin) {
+  const Eigen::Isometry3d T_bin_camera = Eigen::Isometry3d(bin.T_camera_bin).inverse();
+  const double hx = 0.5 * bin.length_m - kWallBand_m, hy = 0.5 * bin.width_m - kWallBand_m;
+  std::vector<char> keep(cloud.points.size(), 0);
+  for (std::size_t i = 0; i < cloud.points.size(); ++i) {
+    const Vec3 p = T_bin_camera * cloud.points[i].cast<double>();
+    keep[i] = std::abs(p.x()) < hx && std::abs(p.y()) < hy;
+  }
+  return keep;
 }
 
 /// True when something measured lies above the tube's top over a strip of `half_length` [m]
@@ -312,9 +336,10 @@ bool GripperFits(const HeightMap& map, const Cylinder& c, const Vec3& a, const V
 
 // The candidates along cylinder k of tube ti, sampled every sample_step_m; `bins` are the
 // cylinder's axial point counts.
-void CylinderCandidates(const HeightMap& map, const Cylinder& c, int ti, int k,
-                        const std::vector<int>& bins, const Occlusion& occlusion, const Vec3& up,
-                        const GraspParams& p, GraspSummary* sum, std::vector<GraspCandidate>* out) {
+void CylinderCandidates(const HeightMap& map, const HeightMap& cover, const Cylinder& c, int ti,
+                        int k, const std::vector<int>& bins, const Occlusion& occlusion,
+                        const Vec3& up, const GraspParams& p, GraspSummary* sum,
+                        std::vector<GraspCandidate>* out) {
   const GripperParams& g = p.gripper;
   const bool suction = g.kind == GraspKind::kSuction;
   const double half_span = suction ? 0.5 * g.suction_diameter_m : 0.5 * g.finger_width_m;
@@ -327,7 +352,7 @@ void CylinderCandidates(const HeightMap& map, const Cylinder& c, int ti, int k,
   for (int b = 0; b < nb; ++b) {
     const double t = std::min(c.length_m, (b + 0.5) * p.bin_length_m);
     free[b] =
-        bins[b] >= p.min_points_per_bin && !Covered(map, c.end0 + t * axis, axis, c.radius_m,
+        bins[b] >= p.min_points_per_bin && !Covered(cover, c.end0 + t * axis, axis, c.radius_m,
                                                     0.5 * p.bin_length_m, p.clearance_tolerance_m);
   }
   if (c.length_m < 2.0 * half_span) return;
@@ -376,7 +401,7 @@ void CylinderCandidates(const HeightMap& map, const Cylinder& c, int ti, int k,
 
 std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const PerceptionResult& perceived,
                                             const Vec3& up_in, const GraspParams& p,
-                                            GraspSummary* summary) {
+                                            GraspSummary* summary, const BinModel* bin) {
   p.Validate();
   if (!up_in.allFinite() || up_in.norm() < 1e-9) {
     throw InputError("GraspCandidates: the up direction must be finite and non-zero");
@@ -385,14 +410,23 @@ std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const Perception
   GraspSummary sum;
   std::vector<GraspCandidate> out;
   const HeightMap map(cloud, up, p.height_cell_m);
+  // What can cover a tube: the cloud without the bin's walls when the bin is known, else all of
+  // it (the clearance map).
+  std::optional<HeightMap> walls_out;
+  if (bin != nullptr) {
+    bin->Validate("GraspCandidates: bin");
+    const std::vector<char> inside = InsideWalls(cloud, *bin);
+    walls_out.emplace(cloud, up, p.height_cell_m, &inside);
+  }
+  const HeightMap& cover = walls_out ? *walls_out : map;
   for (std::size_t ti = 0; ti < perceived.tubes.size(); ++ti) {
     const PerceivedTube& tube = perceived.tubes[ti];
     if (tube.cylinders.empty()) continue;
     const std::vector<std::vector<int>> bins = AxialBins(cloud, tube, p);
-    const Occlusion occlusion = TubeOcclusion(map, tube, p);
+    const Occlusion occlusion = TubeOcclusion(cover, tube, p);
     for (std::size_t k = 0; k < tube.cylinders.size(); ++k) {
-      CylinderCandidates(map, tube.cylinders[k], static_cast<int>(ti), static_cast<int>(k), bins[k],
-                         occlusion, up, p, &sum, &out);
+      CylinderCandidates(map, cover, tube.cylinders[k], static_cast<int>(ti), static_cast<int>(k),
+                         bins[k], occlusion, up, p, &sum, &out);
     }
   }
   if (summary) *summary = sum;
@@ -510,9 +544,15 @@ std::vector<int> RankGrasps(const std::vector<GraspCandidate>& c, GraspPolicy po
                                       std::to_string(g.tube));
         }
       }
+      if (centre_offsets != nullptr && centre_offsets->size() != c.size()) {
+        throw std::invalid_argument("RankGrasps: oracle needs one offset per candidate or none");
+      }
       std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
         const bool fa = (*oracle_free)[c[a].tube], fb = (*oracle_free)[c[b].tube];
         if (fa != fb) return fa;
+        if (centre_offsets != nullptr && (*centre_offsets)[a] != (*centre_offsets)[b]) {
+          return (*centre_offsets)[a] < (*centre_offsets)[b];
+        }
         return by_height(a, b);
       });
       break;

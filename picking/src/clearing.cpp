@@ -134,7 +134,8 @@ struct Setup {
   GraspParams grasp;
   SensorSpec sensor;
   Vec3 up_camera = Vec3::UnitZ();
-  BinModel bin_model;
+  BinModel bin_model;  ///< with_bin or grasp_knows_bin
+  bool grasp_knows_bin = false;
 };
 
 /// One cycle's view of the pile and the ranked grasps.
@@ -200,7 +201,8 @@ Setup MakeSetup(const ClearOptions& options, const Pile& pile) {
       s.gripper == GripperType::kSuction ? GraspKind::kSuction : GraspKind::kTwoFinger;
   s.sensor = pile.truth.sensor;
   s.up_camera = s.sensor.T_world_camera.linear().transpose() * Vec3::UnitZ();
-  if (s.with_bin) s.bin_model = BinModelFromTruth(pile.truth);
+  if (s.with_bin || options.grasp_knows_bin) s.bin_model = BinModelFromTruth(pile.truth);
+  s.grasp_knows_bin = options.grasp_knows_bin;
   return s;
 }
 
@@ -232,7 +234,8 @@ Plan PlanCycle(const Setup& s, const SceneSpec& spec, const ClearOptions& option
   perceive.Into(&CycleTimes::perceive_s, row);
 
   const StageClock grasp;
-  plan.candidates = GraspCandidates(plan.cloud, plan.perceived, s.up_camera, s.grasp);
+  plan.candidates = GraspCandidates(plan.cloud, plan.perceived, s.up_camera, s.grasp, nullptr,
+                                    s.grasp_knows_bin ? &s.bin_model : nullptr);
   row->candidates = static_cast<int>(plan.candidates.size());
   const int n = static_cast<int>(pile.truth.tubes.size());
   for (const auto& tube : plan.perceived.tubes) {
@@ -246,12 +249,14 @@ Plan PlanCycle(const Setup& s, const SceneSpec& spec, const ClearOptions& option
     for (int b : plan.believed) oracle_free.push_back(b >= 0 && plan.entanglement.free_to_lift[b]);
     oracle.Into(&CycleTimes::oracle_s, row);
   }
+  // The oracle holds a tube where the truth's lift test did (TopGrasp: nearest its centre).
   std::vector<double> offsets;
-  if (s.policy == GraspPolicy::kCentred)
+  if (s.policy == GraspPolicy::kCentred || s.policy == GraspPolicy::kOracle)
     offsets = GraspCentreOffsets(plan.perceived, plan.candidates);
   if (s.policy == GraspPolicy::kSlideOut)
     offsets = GraspSlideOutOffsets(plan.perceived, plan.candidates, s.grasp.slide_out_shift_m);
-  const bool by_offset = s.policy == GraspPolicy::kCentred || s.policy == GraspPolicy::kSlideOut;
+  const bool by_offset = s.policy == GraspPolicy::kCentred || s.policy == GraspPolicy::kSlideOut ||
+                         s.policy == GraspPolicy::kOracle;
   plan.order = RankGrasps(plan.candidates, s.policy,
                           SubSeed(spec.seed, kSeedGraspRanking, static_cast<std::uint64_t>(cycle)),
                           s.policy == GraspPolicy::kOracle ? &oracle_free : nullptr,
@@ -366,7 +371,8 @@ void Tally(const PickRow& row, ClearResult* result, int* failures_in_row) {
 
 ClearResult RunClearing(const SceneSpec& spec, const ClearOptions& options,
                         const std::function<void(const PickRow&)>& progress,
-                        const std::function<void(const PickRow&, const Capture&)>& frame) {
+                        const std::function<void(const PickRow&, const Capture&)>& frame,
+                        const std::function<void(const CycleView&)>& inspect) {
   options.Validate();
   ValidateSceneSpec(spec);
   const auto t_start = Clock::now();
@@ -407,9 +413,11 @@ ClearResult RunClearing(const SceneSpec& spec, const ClearOptions& options,
                   SubSeed(spec.seed, kSeedNoise, static_cast<std::uint64_t>(cycle) + 1), &capture,
                   &row);
     const Plan plan = PlanCycle(setup, spec, options, pile, capture, cycle, failed_world, &row);
+    Pile before;
     if (plan.order.empty()) {
       row.outcome = "no_grasp";
     } else {
+      if (inspect) before = pile;
       const PickResult pick = ExecutePick(setup, spec, options, plan, &pile, &row);
       if (pick.outcome != PickOutcome::kMissed) {
         RemoveAndResettle(spec, pick.lifted, &pile, &row);
@@ -424,6 +432,10 @@ ClearResult RunClearing(const SceneSpec& spec, const ClearOptions& options,
     }
     cycle_clock.Into(&CycleTimes::cycle_s, &row);
     result.rows.push_back(row);
+    if (inspect && !plan.order.empty()) {
+      inspect(CycleView{before.truth, before.id_of, plan.perceived, plan.candidates, plan.order,
+                        plan.believed, result.rows.back()});
+    }
     if (frame) frame(result.rows.back(), capture);
     if (progress) progress(result.rows.back());
   }

@@ -203,6 +203,47 @@ TEST(Grasping, SlideOutGraspsACoveredTubeAwayFromItsCover) {
   EXPECT_THROW(GraspSlideOutOffsets(perceived, c, -0.1), std::invalid_argument);
 }
 
+TEST(Grasping, TheBinWallIsNoCoverWhenTheBinIsKnown) {
+  // One straight tube along x whose end touches the bin's +x wall (a vertical face of points
+  // up to the wall's 20 cm): seen from the cloud alone, the end probe runs into the wall and the
+  // tube looks covered; with the bin known, the wall is not a cover. The fingers still see it:
+  // the candidates themselves are the same.
+  AnalyticScene s;
+  AnalyticTube a;
+  constexpr double kWallX = 0.225, kBinWidth = 0.37, kWallHeight = 0.20;
+  a.nodes = {s.AboveFloor(-0.2, 0.0, kR), s.AboveFloor(kWallX - kR - 0.0005, 0.0, kR)};
+  s.tubes = {a};
+  Cloud cloud = RenderAnalyticCloud(s);
+  for (double y = -0.15; y <= 0.15; y += 0.001) {
+    for (double h = 0.0; h <= kWallHeight; h += 0.001) {
+      cloud.points.push_back(s.AboveFloor(kWallX, y, h).cast<float>());
+      cloud.labels.push_back(1);
+    }
+  }
+  cloud.width = static_cast<int>(cloud.points.size());
+  cloud.height = 1;
+  const PerceptionResult perceived = Perfect(s, cloud);
+  BinModel bin;
+  // Bin frame: origin on the floor below the camera, z up; the camera looks down its -z.
+  bin.T_camera_bin.block<3, 3>(0, 0) = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+  bin.T_camera_bin(2, 3) = s.floor_depth_m;
+  bin.length_m = 2.0 * kWallX;
+  bin.width_m = kBinWidth;
+  bin.height_m = kWallHeight;
+  const std::vector<GraspCandidate> alone = GraspCandidates(cloud, perceived, kUp, GraspParams{});
+  const std::vector<GraspCandidate> known =
+      GraspCandidates(cloud, perceived, kUp, GraspParams{}, nullptr, &bin);
+  ASSERT_FALSE(alone.empty());
+  ASSERT_EQ(alone.size(), known.size());
+  EXPECT_GT(alone.front().tube_occlusion, 0.0);
+  for (std::size_t k = 0; k < known.size(); ++k) {
+    EXPECT_EQ(known[k].tube_occlusion, 0.0);
+    EXPECT_EQ(known[k].point, alone[k].point);
+  }
+  bin.length_m = -1.0;
+  EXPECT_THROW(GraspCandidates(cloud, perceived, kUp, GraspParams{}, nullptr, &bin), InputError);
+}
+
 TEST(Grasping, UnknownPolicyNamesItAndBadParamsThrow) {
   try {
     ParseGraspPolicy("greedy");

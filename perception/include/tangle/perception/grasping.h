@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "tangle/perception/bin_model.h"
 #include "tangle/perception/tubes.h"
 #include "tangle/scenes/cloud.h"
 
@@ -78,10 +79,14 @@ struct GraspSummary {
 };
 
 /// Candidates of every perceived tube, in tube then cylinder then position order. `up` need
-/// not be normalized. Throws InputError for invalid params or a zero `up`.
+/// not be normalized. With `bin` (the cell's bin in the cloud's frame), measured points on or
+/// beyond its walls are no cover: a tube lying against a wall is not occluded by the wall (its
+/// end probe would otherwise run into it); they still count for the fingers' clearance. Throws
+/// InputError for invalid params, an invalid bin or a zero `up`.
 std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const PerceptionResult& perceived,
                                             const Vec3& up, const GraspParams& params,
-                                            GraspSummary* summary = nullptr);
+                                            GraspSummary* summary = nullptr,
+                                            const BinModel* bin = nullptr);
 
 enum class GraspPolicy {
   kHighest,
@@ -123,8 +128,10 @@ std::vector<double> GraspSlideOutOffsets(const PerceptionResult& perceived,
 /// - longest_free_stretch: by free_stretch_m, then height;
 /// - random: a uniform shuffle from `seed`;
 /// - oracle: tubes with `oracle_free[tube]` first (ground truth free_to_lift mapped onto the
-///   perceived tubes by the caller), then height. Throws std::invalid_argument when
-///   `oracle_free` is missing or too short for oracle;
+///   perceived tubes by the caller), then nearest the tube's centre when `centre_offsets` is
+///   given (where the truth's lift test held the tube), then height. Throws
+///   std::invalid_argument when `oracle_free` is missing or too short, or `centre_offsets` of
+///   another size than `candidates`;
 /// - centred: the least occluded tube (as least_occluded), grasped nearest its centre
 ///   (`centre_offsets`, GraspCentreOffsets), then height: a tube held near its centre comes up
 ///   level instead of swinging its far end through the pile. Throws std::invalid_argument when

@@ -26,6 +26,9 @@ struct ClearOptions {
   /// go to the end of the ranking until a pick removes a tube (a cell does not retry a grasp
   /// that just failed on an unchanged pile); 0 turns it off.
   double retry_elsewhere_m = 0.05;
+  /// The grasp planner knows where the bin is (a calibrated cell): points on its walls are no
+  /// cover of a tube lying against them (GraspCandidates' `bin`). false: the cloud alone.
+  bool grasp_knows_bin = true;
   PickParams pick;
   GraspParams grasp;  ///< gripper.kind is set from `gripper`
 
@@ -100,12 +103,26 @@ struct ClearResult {
   double total_s = 0.0;           ///< wall time of the whole clearing
 };
 
+/// One cycle as the loop saw it, for tools that audit picks: the pile before the pick and the
+/// plan that chose it, with the finished row. Valid only during the call.
+struct CycleView {
+  const GroundTruth& pile;            ///< before the pick; tube k is labelled 2 + k in the frame
+  const std::vector<int>& id_of;      ///< per pile tube: its id in the initial pile
+  const PerceptionResult& perceived;  ///< camera frame (pile.sensor.T_world_camera)
+  const std::vector<GraspCandidate>& candidates;  ///< camera frame
+  const std::vector<int>& order;                  ///< the ranking, best first (after demotions)
+  const std::vector<int>& believed;  ///< per perceived tube: the pile tube most of it lies on, -1
+  const PickRow& row;                ///< the cycle's outcome
+};
+
 /// Runs the loop on the pile `spec` generates (tubes and settling as GenerateScene does, the
 /// sensor of the spec). `progress` (may be empty) is called after every pick; `frame` (may be
-/// empty) after every pick with the sensor frame that cycle perceived.
+/// empty) after every pick with the sensor frame that cycle perceived; `inspect` (may be empty)
+/// after every cycle that executed a grasp.
 ClearResult RunClearing(const SceneSpec& spec, const ClearOptions& options,
                         const std::function<void(const PickRow&)>& progress = {},
-                        const std::function<void(const PickRow&, const Capture&)>& frame = {});
+                        const std::function<void(const PickRow&, const Capture&)>& frame = {},
+                        const std::function<void(const CycleView&)>& inspect = {});
 
 /// clear.json: options, one row per pick, summary. Deterministic (no wall times).
 std::string ClearResultToJson(const ClearResult& result);
