@@ -108,8 +108,8 @@ std::vector<Contact> Contacts(const std::vector<Sample>& t, const std::vector<Sa
     c.s_target = a.s;
     c.other_above = o[close[deepest].second].p.z() > a.p.z();
     for (const Sample& q : t) {
-      if (std::abs(q.s - a.s) <= kBendSpan_m && std::acos(std::clamp(q.dir.dot(a.dir), -1.0, 1.0)) >
-                                                    kBendAngle_rad) {
+      if (std::abs(q.s - a.s) <= kBendSpan_m &&
+          std::acos(std::clamp(q.dir.dot(a.dir), -1.0, 1.0)) > kBendAngle_rad) {
         c.at_bend = true;
       }
     }
@@ -211,16 +211,17 @@ void WriteFeatures(const tangle::CycleView& v, const tangle::EntanglementTruth& 
     const int b = v.believed[t];
     bool covered = false;
     for (const auto& pair : truth.pairs) {
-      if ((pair.a == b || pair.b == b) && pair.on_top_of >= 0 && pair.on_top_of != b) covered = true;
+      if ((pair.a == b || pair.b == b) && pair.on_top_of >= 0 && pair.on_top_of != b)
+        covered = true;
     }
-    std::fprintf(out, "%d,%d,%d,%d,%d,%d,%.4f,%.4f,%zu,%d,%d,%.4f,%d,%d\n", seed, v.row.index,
-                 static_cast<int>(t), rank[t], b,
-                 b >= 0 ? static_cast<int>(truth.free_to_lift[static_cast<std::size_t>(b)]) : 0,
-                 occlusion, tubes[t].length_m, tubes[t].cylinders.size(), under, above, top,
-                 static_cast<int>(covered),
-                 b >= 0 ? static_cast<int>(
-                              AgainstWall(v.pile.tubes[static_cast<std::size_t>(b)], v.pile.bin))
-                        : 0);
+    std::fprintf(
+        out, "%d,%d,%d,%d,%d,%d,%.4f,%.4f,%zu,%d,%d,%.4f,%d,%d\n", seed, v.row.index,
+        static_cast<int>(t), rank[t], b,
+        b >= 0 ? static_cast<int>(truth.free_to_lift[static_cast<std::size_t>(b)]) : 0, occlusion,
+        tubes[t].length_m, tubes[t].cylinders.size(), under, above, top, static_cast<int>(covered),
+        b >= 0
+            ? static_cast<int>(AgainstWall(v.pile.tubes[static_cast<std::size_t>(b)], v.pile.bin))
+            : 0);
   }
 }
 
@@ -262,8 +263,8 @@ int main(int argc, char** argv) {
           tangle::ComputeEntanglement(tubes, v.pile.bin, spec.physics, options.pick);
       if (features != nullptr) WriteFeatures(v, truth, first_seed + k, features);
       if (row.outcome == "success" || row.target_id < 0) return;
-      const int t = static_cast<int>(
-          std::find(v.id_of.begin(), v.id_of.end(), row.target_id) - v.id_of.begin());
+      const int t = static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), row.target_id) -
+                                     v.id_of.begin());
       std::string covered;
       for (const auto& pair : truth.pairs) {
         const int other = pair.a == t ? pair.b : pair.b == t ? pair.a : -1;
@@ -289,13 +290,14 @@ int main(int argc, char** argv) {
         if (free && first_free < 0) first_free = static_cast<int>(seen.size()) - 1;
         bool cov = false;
         for (const auto& pair : truth.pairs) {
-          if ((pair.a == b || pair.b == b) && pair.on_top_of >= 0 && pair.on_top_of != b) cov = true;
+          if ((pair.a == b || pair.b == b) && pair.on_top_of >= 0 && pair.on_top_of != b)
+            cov = true;
         }
         char buf[64];
-        std::snprintf(buf, sizeof buf, "%s%.3f:%s%s%s", ranking.empty() ? "" : " ",
-                      cand.tube_occlusion, free ? "F" : "", cov ? "C" : "",
-                      b >= 0 && AgainstWall(tubes[static_cast<std::size_t>(b)], v.pile.bin) ? "W"
-                                                                                          : "");
+        std::snprintf(
+            buf, sizeof buf, "%s%.3f:%s%s%s", ranking.empty() ? "" : " ", cand.tube_occlusion,
+            free ? "F" : "", cov ? "C" : "",
+            b >= 0 && AgainstWall(tubes[static_cast<std::size_t>(b)], v.pile.bin) ? "W" : "");
         ranking += buf;
       }
       const std::vector<Sample> lt = Centreline(tubes[t]);
@@ -316,8 +318,8 @@ int main(int argc, char** argv) {
         std::string how = "-", on_top = "-", carried = "-", side = "-";
         double to_contact = std::nan("");
         if (id >= 0) {
-          const int j = static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), id) -
-                                         v.id_of.begin());
+          const int j =
+              static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), id) - v.id_of.begin());
           const std::vector<Contact> cs =
               Contacts(lt, Centreline(tubes[j]),
                        tubes[t].geometry.radius_m + tubes[j].geometry.radius_m + kContactGap_m);
@@ -328,10 +330,10 @@ int main(int argc, char** argv) {
               on_top = pair.on_top_of == j ? "yes" : pair.on_top_of == t ? "target_on_it" : "no";
             }
           }
-          carried = std::find(row.lifted_ids.begin(), row.lifted_ids.end(), id) !=
-                            row.lifted_ids.end()
-                        ? "lifted"
-                        : "dragged";
+          carried =
+              std::find(row.lifted_ids.begin(), row.lifted_ids.end(), id) != row.lifted_ids.end()
+                  ? "lifted"
+                  : "dragged";
           double best = std::numeric_limits<double>::infinity();
           for (const Contact& c : cs) {
             if (std::abs(c.s_target - s_grasp) < std::abs(best)) best = c.s_target - s_grasp;
@@ -339,7 +341,7 @@ int main(int argc, char** argv) {
           if (!cs.empty()) {
             to_contact = std::abs(best);
             const double c_rel = s_grasp + best - s_centre, g_rel = s_grasp - s_centre;
-            side = to_contact < 0.03           ? "at_contact"
+            side = to_contact < 0.03            ? "at_contact"
                    : (c_rel > 0) == (g_rel > 0) ? "contact_side"
                                                 : "far_side";
           }
@@ -348,12 +350,12 @@ int main(int argc, char** argv) {
             ++counts["entangled grasp: " + side];
           }
         }
-        std::printf("%d,%d,%s,%d,%d,%.3f,%d,%s,%d,%d,%.3f,%d,%s,%s,%s,%.3f,%s,%s\n",
-                    first_seed + k, row.index, row.outcome.c_str(), row.tubes_in_bin,
-                    row.target_id, row.tube_occlusion, static_cast<int>(truth.free_to_lift[t]),
+        std::printf("%d,%d,%s,%d,%d,%.3f,%d,%s,%d,%d,%.3f,%d,%s,%s,%s,%.3f,%s,%s\n", first_seed + k,
+                    row.index, row.outcome.c_str(), row.tubes_in_bin, row.target_id,
+                    row.tube_occlusion, static_cast<int>(truth.free_to_lift[t]),
                     covered.empty() ? "-" : covered.c_str(), free_tubes, first_free,
-                    std::abs(s_grasp - s_centre), id, how.c_str(), on_top.c_str(),
-                    carried.c_str(), to_contact, side.c_str(), ranking.c_str());
+                    std::abs(s_grasp - s_centre), id, how.c_str(), on_top.c_str(), carried.c_str(),
+                    to_contact, side.c_str(), ranking.c_str());
       }
       std::fflush(stdout);
     };

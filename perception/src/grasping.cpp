@@ -14,6 +14,7 @@
 #include "tangle/scenes/checks.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/random.h"
+#include "tangle/scenes/segment_closest.h"
 
 namespace tangle {
 namespace {
@@ -234,6 +235,16 @@ std::vector<Vec3> TubeCentres(const PerceptionResult& perceived) {
   return centres;
 }
 
+/// Whether cylinder `a` lies over cylinder `b` (TubesOver): seen along unit `up` their axes
+/// pass within the sum of the radii, and there a's axis is higher by more than b's radius.
+bool CrossesOver(const Cylinder& a, const Cylinder& b, const Vec3& up) {
+  auto flat = [&](const Vec3& p) { return Vec3(p - up.dot(p) * up); };
+  double s = 0.0, t = 0.0;
+  SegmentClosestParams(flat(a.end0), flat(a.end1), flat(b.end0), flat(b.end1), &s, &t);
+  const Vec3 pa = a.end0 + s * (a.end1 - a.end0), pb = b.end0 + t * (b.end1 - b.end0);
+  return (flat(pa) - flat(pb)).norm() < a.radius_m + b.radius_m && up.dot(pa - pb) > b.radius_m;
+}
+
 void CheckCandidateTubes(const std::vector<GraspCandidate>& candidates, std::size_t tubes,
                          const char* where) {
   for (const GraspCandidate& g : candidates) {
@@ -419,6 +430,7 @@ std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const Perception
     walls_out.emplace(cloud, up, p.height_cell_m, &inside);
   }
   const HeightMap& cover = walls_out ? *walls_out : map;
+  const std::vector<int> tubes_over = TubesOver(perceived, up);
   for (std::size_t ti = 0; ti < perceived.tubes.size(); ++ti) {
     const PerceivedTube& tube = perceived.tubes[ti];
     if (tube.cylinders.empty()) continue;
@@ -429,6 +441,7 @@ std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const Perception
                          bins[k], occlusion, up, p, &sum, &out);
     }
   }
+  for (GraspCandidate& g : out) g.tubes_over = tubes_over[static_cast<std::size_t>(g.tube)];
   if (summary) *summary = sum;
   return out;
 }
@@ -471,6 +484,30 @@ std::vector<std::string> GraspPolicyNames() {
           "centred", "slide_out"};
 }
 
+std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up_in) {
+  if (!up_in.allFinite() || up_in.norm() < 1e-9) {
+    throw InputError("TubesOver: the up direction must be finite and non-zero");
+  }
+  const Vec3 up = up_in.normalized();
+  const std::size_t n = perceived.tubes.size();
+  std::vector<std::vector<char>> over(n, std::vector<char>(n, 0));
+  for (std::size_t a = 0; a < n; ++a) {
+    for (std::size_t b = 0; b < n; ++b) {
+      if (a == b) continue;
+      for (const Cylinder& ca : perceived.tubes[a].cylinders) {
+        for (const Cylinder& cb : perceived.tubes[b].cylinders) {
+          if (!over[a][b] && CrossesOver(ca, cb, up)) over[a][b] = 1;
+        }
+      }
+    }
+  }
+  std::vector<int> count(n, 0);
+  for (std::size_t a = 0; a < n; ++a) {
+    for (std::size_t b = 0; b < n; ++b) count[b] += over[a][b];
+  }
+  return count;
+}
+
 std::vector<double> GraspCentreOffsets(const PerceptionResult& perceived,
                                        const std::vector<GraspCandidate>& candidates) {
   CheckCandidateTubes(candidates, perceived.tubes.size(), "GraspCentreOffsets");
@@ -511,14 +548,18 @@ std::vector<int> RankGrasps(const std::vector<GraspCandidate>& c, GraspPolicy po
   std::vector<int> order(c.size());
   std::iota(order.begin(), order.end(), 0);
   auto by_height = [&c](int a, int b) { return c[a].height_m > c[b].height_m; };
+  // Fewer tubes lying over it, then less of it covered.
+  auto less_occluded = [&c](int a, int b) {
+    if (c[a].tubes_over != c[b].tubes_over) return c[a].tubes_over < c[b].tubes_over;
+    return c[a].tube_occlusion < c[b].tube_occlusion;
+  };
   switch (policy) {
     case GraspPolicy::kHighest:
       std::stable_sort(order.begin(), order.end(), by_height);
       break;
     case GraspPolicy::kLeastOccluded:
       std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-        if (c[a].tube_occlusion != c[b].tube_occlusion)
-          return c[a].tube_occlusion < c[b].tube_occlusion;
+        if (less_occluded(a, b) != less_occluded(b, a)) return less_occluded(a, b);
         return by_height(a, b);
       });
       break;
@@ -565,8 +606,7 @@ std::vector<int> RankGrasps(const std::vector<GraspCandidate>& c, GraspPolicy po
       }
       const std::vector<double>& off = *centre_offsets;
       std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-        if (c[a].tube_occlusion != c[b].tube_occlusion)
-          return c[a].tube_occlusion < c[b].tube_occlusion;
+        if (less_occluded(a, b) != less_occluded(b, a)) return less_occluded(a, b);
         if (off[a] != off[b]) return off[a] < off[b];
         return by_height(a, b);
       });

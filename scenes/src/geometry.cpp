@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/segment_closest.h"
 
 namespace tangle {
 
@@ -37,7 +38,8 @@ double PointSegmentDistance(const Vec3& p, const Vec3& a, const Vec3& b) {
   return (a + t * ab - p).norm();
 }
 
-double SegmentSegmentDistance(const Vec3& a0, const Vec3& a1, const Vec3& b0, const Vec3& b1) {
+void SegmentClosestParams(const Vec3& a0, const Vec3& a1, const Vec3& b0, const Vec3& b1,
+                          double* s_out, double* t_out) {
   // Closest points of two segments (clamped parameters, standard derivation).
   const Vec3 d1 = a1 - a0;
   const Vec3 d2 = b1 - b0;
@@ -48,8 +50,8 @@ double SegmentSegmentDistance(const Vec3& a0, const Vec3& a1, const Vec3& b0, co
   double s = 0.0;
   double t = 0.0;
   constexpr double kEps = 1e-18;
-  if (a <= kEps && e <= kEps) return r.norm();
-  if (a <= kEps) {
+  if (a <= kEps && e <= kEps) {
+  } else if (a <= kEps) {
     t = std::clamp(f / e, 0.0, 1.0);
   } else {
     const double c = d1.dot(r);
@@ -69,7 +71,14 @@ double SegmentSegmentDistance(const Vec3& a0, const Vec3& a1, const Vec3& b0, co
       }
     }
   }
-  return ((a0 + s * d1) - (b0 + t * d2)).norm();
+  *s_out = s;
+  *t_out = t;
+}
+
+double SegmentSegmentDistance(const Vec3& a0, const Vec3& a1, const Vec3& b0, const Vec3& b1) {
+  double s = 0.0, t = 0.0;
+  SegmentClosestParams(a0, a1, b0, b1, &s, &t);
+  return ((a0 + s * (a1 - a0)) - (b0 + t * (b1 - b0))).norm();
 }
 
 }  // namespace tangle

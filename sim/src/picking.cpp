@@ -18,6 +18,7 @@
 
 #include "bullet_common.h"
 #include "tangle/scenes/error.h"
+#include "tangle/scenes/segment_closest.h"
 #include "tangle/sim/mesh.h"
 #include "tangle/sim/physics.h"
 
@@ -45,36 +46,6 @@ std::string Num(double v) {
   s.precision(6);
   s << v;
   return s.str();
-}
-
-/// Closest points of segments [p0, p1] and [q0, q1] (clamped parameters; Ericson's method).
-void ClosestPoints(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1, Vec3* cp,
-                   Vec3* cq) {
-  const Vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
-  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s = 0.0, t = 0.0;
-  if (a <= 1e-18 && e <= 1e-18) {
-  } else if (a <= 1e-18) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= 1e-18) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2), denom = a * e - b * b;
-      s = denom > 1e-18 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) {
-        t = 0.0;
-        s = std::clamp(-c / a, 0.0, 1.0);
-      } else if (t > 1.0) {
-        t = 1.0;
-        s = std::clamp((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  *cp = p0 + s * d1;
-  *cq = q0 + t * d2;
 }
 
 /// The pile in a Bullet world, plus the gripper. Members in creation order (destroyed in
@@ -554,8 +525,10 @@ EntanglementTruth ComputeEntanglement(const std::vector<TubeTruth>& tubes, const
       Vec3 ca = Vec3::Zero(), cb = Vec3::Zero();
       for (const auto& sa : tubes[a].geometry.segments) {
         for (const auto& sb : tubes[b].geometry.segments) {
-          Vec3 pa, pb;
-          ClosestPoints(na[sa[0]], na[sa[1]], nb[sb[0]], nb[sb[1]], &pa, &pb);
+          double s = 0.0, t = 0.0;
+          SegmentClosestParams(na[sa[0]], na[sa[1]], nb[sb[0]], nb[sb[1]], &s, &t);
+          const Vec3 pa = na[sa[0]] + s * (na[sa[1]] - na[sa[0]]);
+          const Vec3 pb = nb[sb[0]] + t * (nb[sb[1]] - nb[sb[0]]);
           const double d =
               (pb - pa).norm() - tubes[a].geometry.radius_m - tubes[b].geometry.radius_m;
           if (d < gap) {

@@ -244,6 +244,55 @@ TEST(Grasping, TheBinWallIsNoCoverWhenTheBinIsKnown) {
   EXPECT_THROW(GraspCandidates(cloud, perceived, kUp, GraspParams{}, nullptr, &bin), InputError);
 }
 
+TEST(Grasping, TheDepthOrderAtCrossingsRanksTheTubeNothingLiesOn) {
+  // Tube 1 crosses over tube 0: one tube lies over tube 0, none over tube 1, whichever order
+  // the tubes come in; two tubes side by side at one height lie over neither.
+  const AnalyticScene s = Crossing();
+  const Cloud cloud = RenderAnalyticCloud(s);
+  PerceptionResult perceived = Perfect(s, cloud);
+  EXPECT_EQ(TubesOver(perceived, kUp), (std::vector<int>{1, 0}));
+  std::swap(perceived.tubes[0], perceived.tubes[1]);
+  EXPECT_EQ(TubesOver(perceived, kUp), (std::vector<int>{0, 1}));
+  AnalyticScene side;
+  AnalyticTube a, b;
+  a.nodes = {side.AboveFloor(-0.2, 0.0, kR), side.AboveFloor(0.2, 0.0, kR)};
+  b.nodes = {side.AboveFloor(-0.2, 2 * kR + 0.001, kR), side.AboveFloor(0.2, 2 * kR + 0.001, kR)};
+  side.tubes = {a, b};
+  EXPECT_EQ(TubesOver(Perfect(side, RenderAnalyticCloud(side)), kUp), (std::vector<int>{0, 0}));
+  EXPECT_THROW(TubesOver(perceived, Vec3::Zero()), InputError);
+  // The ranking takes the tube nothing lies on before a less covered one something lies on.
+  std::vector<GraspCandidate> c(2);
+  c[0].tube_occlusion = 0.05;
+  c[0].tubes_over = 1;
+  c[1].tube_occlusion = 0.20;
+  c[1].tubes_over = 0;
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kLeastOccluded, 0).front(), 1);
+  const std::vector<double> off = {0.0, 0.1};
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kCentred, 0, nullptr, &off).front(), 1);
+  // The candidates carry their tube's count.
+  for (const GraspCandidate& g : GraspCandidates(cloud, Perfect(s, cloud), kUp, GraspParams{})) {
+    EXPECT_EQ(g.tubes_over, g.tube == 0 ? 1 : 0);
+  }
+}
+
+TEST(Grasping, OracleHoldsAFreeTubeNearestItsCentre) {
+  // Two candidates on a free tube, the higher one far from its centre: the oracle takes the
+  // one nearest the centre when given the offsets, the higher one without them.
+  std::vector<GraspCandidate> c(3);
+  c[0].tube = 0;
+  c[0].height_m = 0.1;
+  c[1].tube = 1;
+  c[1].height_m = 0.3;
+  c[2].tube = 1;
+  c[2].height_m = 0.2;
+  const std::vector<bool> free = {false, true};
+  const std::vector<double> off = {0.0, 0.2, 0.01};
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kOracle, 0, &free, &off), (std::vector<int>{2, 1, 0}));
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kOracle, 0, &free), (std::vector<int>{1, 2, 0}));
+  const std::vector<double> short_off = {0.0};
+  EXPECT_THROW(RankGrasps(c, GraspPolicy::kOracle, 0, &free, &short_off), std::invalid_argument);
+}
+
 TEST(Grasping, UnknownPolicyNamesItAndBadParamsThrow) {
   try {
     ParseGraspPolicy("greedy");

@@ -68,6 +68,9 @@ struct GraspCandidate {
   /// [m] the mean of the tube's covered chain samples (where something lies on it or where it
   /// runs under something); zero when tube_occlusion is 0.
   Vec3 cover_centre = Vec3::Zero();
+  /// How many other perceived tubes lie over this one somewhere: the depth order at their
+  /// crossings (TubesOver). A tube nothing lies on comes up without lifting another.
+  int tubes_over = 0;
 };
 
 struct GraspSummary {
@@ -87,6 +90,12 @@ std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const Perception
                                             const Vec3& up, const GraspParams& params,
                                             GraspSummary* summary = nullptr,
                                             const BinModel* bin = nullptr);
+
+/// Per perceived tube: how many other perceived tubes cross over it. Two tubes cross where
+/// their fitted axes, seen along `up`, pass within the sum of their radii; the one whose axis is
+/// higher there by more than the lower one's radius lies over the other (tubes side by side, at
+/// one height, do not). `up` need not be normalized; zero `up` throws InputError.
+std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up);
 
 enum class GraspPolicy {
   kHighest,
@@ -124,7 +133,8 @@ std::vector<double> GraspSlideOutOffsets(const PerceptionResult& perceived,
 
 /// Candidate indices, best first:
 /// - highest: by height;
-/// - least_occluded: by tube_occlusion, then height;
+/// - least_occluded: the tube the fewest other tubes lie over (tubes_over), then the least
+///   covered (tube_occlusion), then height;
 /// - longest_free_stretch: by free_stretch_m, then height;
 /// - random: a uniform shuffle from `seed`;
 /// - oracle: tubes with `oracle_free[tube]` first (ground truth free_to_lift mapped onto the
