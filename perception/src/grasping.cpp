@@ -591,6 +591,9 @@ std::vector<int> RankGrasps(const std::vector<GraspCandidate>& c, GraspPolicy po
       std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
         const bool fa = (*oracle_free)[c[a].tube], fb = (*oracle_free)[c[b].tube];
         if (fa != fb) return fa;
+        if (centre_offsets != nullptr && less_occluded(a, b) != less_occluded(b, a)) {
+          return less_occluded(a, b);
+        }
         if (centre_offsets != nullptr && (*centre_offsets)[a] != (*centre_offsets)[b]) {
           return (*centre_offsets)[a] < (*centre_offsets)[b];
         }

@@ -138,8 +138,9 @@ std::vector<double> GraspSlideOutOffsets(const PerceptionResult& perceived,
 /// - longest_free_stretch: by free_stretch_m, then height;
 /// - random: a uniform shuffle from `seed`;
 /// - oracle: tubes with `oracle_free[tube]` first (ground truth free_to_lift mapped onto the
-///   perceived tubes by the caller), then nearest the tube's centre when `centre_offsets` is
-///   given (where the truth's lift test held the tube), then height. Throws
+///   perceived tubes by the caller); then, when `centre_offsets` is given, as centred (the
+///   least occluded tube, nearest its centre, where the truth's lift test held it); then
+///   height. Throws
 ///   std::invalid_argument when `oracle_free` is missing or too short, or `centre_offsets` of
 ///   another size than `candidates`;
 /// - centred: the least occluded tube (as least_occluded), grasped nearest its centre
