@@ -225,6 +225,117 @@ void WriteFeatures(const tangle::CycleView& v, const tangle::EntanglementTruth& 
   }
 }
 
+/// The ranking's tubes in order as "occlusion:flags" (F free to lift, C covered in the truth,
+/// W against a wall), and the rank (0 = chosen) of the first that lies on a free tube, -1 none.
+std::string RankingText(const tangle::CycleView& v, const tangle::EntanglementTruth& truth,
+                        int* first_free) {
+  std::vector<int> seen;
+  std::string ranking;
+  *first_free = -1;
+  for (int c : v.order) {
+    const auto& cand = v.candidates[static_cast<std::size_t>(c)];
+    if (std::find(seen.begin(), seen.end(), cand.tube) != seen.end()) continue;
+    seen.push_back(cand.tube);
+    const int b = v.believed[static_cast<std::size_t>(cand.tube)];
+    const bool free = b >= 0 && truth.free_to_lift[static_cast<std::size_t>(b)];
+    if (free && *first_free < 0) *first_free = static_cast<int>(seen.size()) - 1;
+    bool cov = false;
+    for (const auto& pair : truth.pairs) {
+      if ((pair.a == b || pair.b == b) && pair.on_top_of >= 0 && pair.on_top_of != b) cov = true;
+    }
+    char buf[64];
+    std::snprintf(
+        buf, sizeof buf, "%s%.3f:%s%s%s", ranking.empty() ? "" : " ", cand.tube_occlusion,
+        free ? "F" : "", cov ? "C" : "",
+        b >= 0 && AgainstWall(v.pile.tubes[static_cast<std::size_t>(b)], v.pile.bin) ? "W" : "");
+    ranking += buf;
+  }
+  return ranking;
+}
+
+/// How the raised tube `id` lay on the target `t` (pile index), and where the grasp was.
+struct RiserFacts {
+  std::string how = "-", on_top = "-", carried = "-", side = "-";
+  double to_contact = std::nan("");
+};
+
+RiserFacts Riser(const tangle::CycleView& v, const tangle::EntanglementTruth& truth, int t, int id,
+                 double s_grasp, double s_centre) {
+  RiserFacts f;
+  if (id < 0) return f;
+  const auto& tubes = v.pile.tubes;
+  const int j = static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), id) - v.id_of.begin());
+  const std::vector<Contact> cs =
+      Contacts(Centreline(tubes[t]), Centreline(tubes[j]),
+               tubes[t].geometry.radius_m + tubes[j].geometry.radius_m + kContactGap_m);
+  f.how = Relation(cs, AgainstWall(tubes[j], v.pile.bin));
+  f.on_top = "no";
+  for (const auto& pair : truth.pairs) {
+    if ((pair.a == t && pair.b == j) || (pair.a == j && pair.b == t)) {
+      f.on_top = pair.on_top_of == j ? "yes" : pair.on_top_of == t ? "target_on_it" : "no";
+    }
+  }
+  const auto& lifted = v.row.lifted_ids;
+  f.carried = std::find(lifted.begin(), lifted.end(), id) != lifted.end() ? "lifted" : "dragged";
+  double best = std::numeric_limits<double>::infinity();
+  for (const Contact& c : cs) {
+    if (std::abs(c.s_target - s_grasp) < std::abs(best)) best = c.s_target - s_grasp;
+  }
+  if (!cs.empty()) {
+    f.to_contact = std::abs(best);
+    const double c_rel = s_grasp + best - s_centre, g_rel = s_grasp - s_centre;
+    f.side = f.to_contact < 0.03          ? "at_contact"
+             : (c_rel > 0) == (g_rel > 0) ? "contact_side"
+                                          : "far_side";
+  }
+  return f;
+}
+
+/// One CSV row per raised tube of a failed pick (one row with riser -1 when none rose).
+void AuditFailedPick(const tangle::CycleView& v, const tangle::EntanglementTruth& truth, int seed,
+                     std::map<std::string, int>* counts) {
+  const tangle::PickRow& row = v.row;
+  const auto& tubes = v.pile.tubes;
+  const int t =
+      static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), row.target_id) - v.id_of.begin());
+  std::string covered;
+  for (const auto& pair : truth.pairs) {
+    const int other = pair.a == t ? pair.b : pair.b == t ? pair.a : -1;
+    if (other >= 0 && pair.on_top_of == other) {
+      covered += (covered.empty() ? "" : " ") + std::to_string(v.id_of[other]);
+    }
+  }
+  int free_tubes = 0;
+  for (bool f : truth.free_to_lift) free_tubes += f;
+  int first_free = -1;
+  const std::string ranking = RankingText(v, truth, &first_free);
+  const std::vector<Sample> lt = Centreline(tubes[t]);
+  const double s_grasp = lt[Nearest(lt, row.grasp_point_world)].s;
+  const double s_centre = lt[Nearest(lt, tubes[t].T_world_tube.translation())].s;
+  std::vector<int> risers = row.dragged_ids;
+  for (int id : row.lifted_ids) {
+    if (id != row.target_id) risers.push_back(id);
+  }
+  if (risers.empty()) risers.push_back(-1);
+  const std::string of = " (" + row.outcome + ")";
+  ++(*counts)[std::string("free tube available: ") + (free_tubes > 0 ? "yes" : "no") + of];
+  ++(*counts)[std::string("target free_to_lift: ") + (truth.free_to_lift[t] ? "yes" : "no") + of];
+  ++(*counts)[std::string("target covered in truth: ") + (covered.empty() ? "no" : "yes") + of];
+  for (int id : risers) {
+    const RiserFacts f = Riser(v, truth, t, id, s_grasp, s_centre);
+    if (id >= 0 && row.outcome == "entangled") {
+      ++(*counts)["entangled riser: " + f.how];
+      ++(*counts)["entangled grasp: " + f.side];
+    }
+    std::printf("%d,%d,%s,%d,%d,%.3f,%d,%s,%d,%d,%.3f,%d,%s,%s,%s,%.3f,%s,%s\n", seed, row.index,
+                row.outcome.c_str(), row.tubes_in_bin, row.target_id, row.tube_occlusion,
+                static_cast<int>(truth.free_to_lift[t]), covered.empty() ? "-" : covered.c_str(),
+                free_tubes, first_free, std::abs(s_grasp - s_centre), id, f.how.c_str(),
+                f.on_top.c_str(), f.carried.c_str(), f.to_contact, f.side.c_str(), ranking.c_str());
+  }
+  std::fflush(stdout);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -263,101 +374,7 @@ int main(int argc, char** argv) {
           tangle::ComputeEntanglement(tubes, v.pile.bin, spec.physics, options.pick);
       if (features != nullptr) WriteFeatures(v, truth, first_seed + k, features);
       if (row.outcome == "success" || row.target_id < 0) return;
-      const int t = static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), row.target_id) -
-                                     v.id_of.begin());
-      std::string covered;
-      for (const auto& pair : truth.pairs) {
-        const int other = pair.a == t ? pair.b : pair.b == t ? pair.a : -1;
-        if (other >= 0 && pair.on_top_of == other) {
-          covered += (covered.empty() ? "" : " ") + std::to_string(v.id_of[other]);
-        }
-      }
-      int free_tubes = 0;
-      for (bool f : truth.free_to_lift) free_tubes += f;
-      // Rank (0 = chosen) of the first perceived tube in the ranking that lies on a free tube.
-      // The ranking's tubes in order as "occlusion:flags" (F free to lift, C covered in the
-      // truth, W against a wall).
-      std::vector<int> seen;
-      int first_free = -1;
-      std::string ranking;
-      for (int c : v.order) {
-        const auto& cand = v.candidates[static_cast<std::size_t>(c)];
-        const int pt = cand.tube;
-        if (std::find(seen.begin(), seen.end(), pt) != seen.end()) continue;
-        seen.push_back(pt);
-        const int b = v.believed[static_cast<std::size_t>(pt)];
-        const bool free = b >= 0 && truth.free_to_lift[static_cast<std::size_t>(b)];
-        if (free && first_free < 0) first_free = static_cast<int>(seen.size()) - 1;
-        bool cov = false;
-        for (const auto& pair : truth.pairs) {
-          if ((pair.a == b || pair.b == b) && pair.on_top_of >= 0 && pair.on_top_of != b)
-            cov = true;
-        }
-        char buf[64];
-        std::snprintf(
-            buf, sizeof buf, "%s%.3f:%s%s%s", ranking.empty() ? "" : " ", cand.tube_occlusion,
-            free ? "F" : "", cov ? "C" : "",
-            b >= 0 && AgainstWall(tubes[static_cast<std::size_t>(b)], v.pile.bin) ? "W" : "");
-        ranking += buf;
-      }
-      const std::vector<Sample> lt = Centreline(tubes[t]);
-      const double s_grasp = lt[Nearest(lt, row.grasp_point_world)].s;
-      const double s_centre = lt[Nearest(lt, tubes[t].T_world_tube.translation())].s;
-      std::vector<int> risers = row.dragged_ids;
-      for (int id : row.lifted_ids) {
-        if (id != row.target_id) risers.push_back(id);
-      }
-      if (risers.empty()) risers.push_back(-1);
-      ++counts[std::string("free tube available: ") + (free_tubes > 0 ? "yes" : "no") + " (" +
-               row.outcome + ")"];
-      ++counts[std::string("target free_to_lift: ") + (truth.free_to_lift[t] ? "yes" : "no") +
-               " (" + row.outcome + ")"];
-      ++counts[std::string("target covered in truth: ") + (covered.empty() ? "no" : "yes") + " (" +
-               row.outcome + ")"];
-      for (int id : risers) {
-        std::string how = "-", on_top = "-", carried = "-", side = "-";
-        double to_contact = std::nan("");
-        if (id >= 0) {
-          const int j =
-              static_cast<int>(std::find(v.id_of.begin(), v.id_of.end(), id) - v.id_of.begin());
-          const std::vector<Contact> cs =
-              Contacts(lt, Centreline(tubes[j]),
-                       tubes[t].geometry.radius_m + tubes[j].geometry.radius_m + kContactGap_m);
-          how = Relation(cs, AgainstWall(tubes[j], v.pile.bin));
-          on_top = "no";
-          for (const auto& pair : truth.pairs) {
-            if ((pair.a == t && pair.b == j) || (pair.a == j && pair.b == t)) {
-              on_top = pair.on_top_of == j ? "yes" : pair.on_top_of == t ? "target_on_it" : "no";
-            }
-          }
-          carried =
-              std::find(row.lifted_ids.begin(), row.lifted_ids.end(), id) != row.lifted_ids.end()
-                  ? "lifted"
-                  : "dragged";
-          double best = std::numeric_limits<double>::infinity();
-          for (const Contact& c : cs) {
-            if (std::abs(c.s_target - s_grasp) < std::abs(best)) best = c.s_target - s_grasp;
-          }
-          if (!cs.empty()) {
-            to_contact = std::abs(best);
-            const double c_rel = s_grasp + best - s_centre, g_rel = s_grasp - s_centre;
-            side = to_contact < 0.03            ? "at_contact"
-                   : (c_rel > 0) == (g_rel > 0) ? "contact_side"
-                                                : "far_side";
-          }
-          if (row.outcome == "entangled") {
-            ++counts["entangled riser: " + how];
-            ++counts["entangled grasp: " + side];
-          }
-        }
-        std::printf("%d,%d,%s,%d,%d,%.3f,%d,%s,%d,%d,%.3f,%d,%s,%s,%s,%.3f,%s,%s\n", first_seed + k,
-                    row.index, row.outcome.c_str(), row.tubes_in_bin, row.target_id,
-                    row.tube_occlusion, static_cast<int>(truth.free_to_lift[t]),
-                    covered.empty() ? "-" : covered.c_str(), free_tubes, first_free,
-                    std::abs(s_grasp - s_centre), id, how.c_str(), on_top.c_str(), carried.c_str(),
-                    to_contact, side.c_str(), ranking.c_str());
-      }
-      std::fflush(stdout);
+      AuditFailedPick(v, truth, first_seed + k, &counts);
     };
     tangle::RunClearing(spec, options, {}, {}, inspect);
   }
