@@ -126,7 +126,7 @@ PickResult SimulatePick(const std::vector<TubeTruth>& tubes, const Bin& bin,
                         const PickParams& params = {});
 
 /// The grasp the entanglement truth uses for tube `index`: two fingers from straight above
-/// at the highest point of its centreline, on its top surface.
+/// onto the top surface at the centreline point nearest its centre of mass.
 Grasp TopGrasp(const std::vector<TubeTruth>& tubes, int index);
 
 /// [m] surfaces closer than this touch (settled contacts sit within Bullet's margins).
