@@ -65,6 +65,38 @@ TEST(Clearing, OracleOnThreeTubes) {
   EXPECT_TRUE(j["picks"][0].contains("target_free_to_lift"));
 }
 
+TEST(Clearing, InspectSeesThePileBeforeEachPickAndThePlanThatChoseIt) {
+  // Every executed grasp is shown once, with the pile it was made on (as many tubes as the row
+  // says were in the bin, the target among them) and the ranking whose first candidate it was;
+  // the result is the same with and without the callback.
+  ClearOptions o;
+  o.policy = "centred";
+  o.max_picks = 4;
+  const SceneSpec spec = Spec("paper_bin_3");
+  std::vector<int> seen;
+  const ClearResult r = RunClearing(spec, o, {}, {}, [&](const CycleView& v) {
+    seen.push_back(v.row.index);
+    EXPECT_EQ(static_cast<int>(v.pile.tubes.size()), v.row.tubes_in_bin);
+    EXPECT_EQ(v.id_of.size(), v.pile.tubes.size());
+    ASSERT_FALSE(v.order.empty());
+    EXPECT_EQ(v.believed.size(), v.perceived.tubes.size());
+    const GraspCandidate& first = v.candidates[static_cast<std::size_t>(v.order.front())];
+    EXPECT_EQ(first.tube, v.row.perceived_tube);
+    const Vec3 p = v.pile.sensor.T_world_camera * first.point;
+    EXPECT_LT((p - v.row.grasp_point_world).norm(), 1e-9);
+    if (v.row.target_id >= 0) {
+      EXPECT_NE(std::find(v.id_of.begin(), v.id_of.end(), v.row.target_id), v.id_of.end());
+    }
+  });
+  std::vector<int> executed;
+  for (const PickRow& row : r.rows) {
+    if (row.outcome != "no_grasp") executed.push_back(row.index);
+  }
+  ASSERT_FALSE(executed.empty());
+  EXPECT_EQ(seen, executed);
+  EXPECT_EQ(ClearResultToJson(r), ClearResultToJson(RunClearing(spec, o)));
+}
+
 // The first pick of a run that leaves the pile as it was (nothing lifted), if another pick
 // follows it; -1 if none does.
 int FirstFailedPickWithASuccessor(const ClearResult& r) {
