@@ -203,6 +203,96 @@ TEST(Grasping, SlideOutGraspsACoveredTubeAwayFromItsCover) {
   EXPECT_THROW(GraspSlideOutOffsets(perceived, c, -0.1), std::invalid_argument);
 }
 
+TEST(Grasping, TheBinWallIsNoCoverWhenTheBinIsKnown) {
+  // One straight tube along x whose end touches the bin's +x wall (a vertical face of points
+  // up to the wall's 20 cm): seen from the cloud alone, the end probe runs into the wall and the
+  // tube looks covered; with the bin known, the wall is not a cover. The fingers still see it:
+  // the candidates themselves are the same.
+  AnalyticScene s;
+  AnalyticTube a;
+  constexpr double kWallX = 0.225, kBinWidth = 0.37, kWallHeight = 0.20;
+  a.nodes = {s.AboveFloor(-0.2, 0.0, kR), s.AboveFloor(kWallX - kR - 0.0005, 0.0, kR)};
+  s.tubes = {a};
+  Cloud cloud = RenderAnalyticCloud(s);
+  for (double y = -0.15; y <= 0.15; y += 0.001) {
+    for (double h = 0.0; h <= kWallHeight; h += 0.001) {
+      cloud.points.push_back(s.AboveFloor(kWallX, y, h).cast<float>());
+      cloud.labels.push_back(1);
+    }
+  }
+  cloud.width = static_cast<int>(cloud.points.size());
+  cloud.height = 1;
+  const PerceptionResult perceived = Perfect(s, cloud);
+  BinModel bin;
+  // Bin frame: origin on the floor below the camera, z up; the camera looks down its -z.
+  bin.T_camera_bin.block<3, 3>(0, 0) = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+  bin.T_camera_bin(2, 3) = s.floor_depth_m;
+  bin.length_m = 2.0 * kWallX;
+  bin.width_m = kBinWidth;
+  bin.height_m = kWallHeight;
+  const std::vector<GraspCandidate> alone = GraspCandidates(cloud, perceived, kUp, GraspParams{});
+  const std::vector<GraspCandidate> known =
+      GraspCandidates(cloud, perceived, kUp, GraspParams{}, nullptr, &bin);
+  ASSERT_FALSE(alone.empty());
+  ASSERT_EQ(alone.size(), known.size());
+  EXPECT_GT(alone.front().tube_occlusion, 0.0);
+  for (std::size_t k = 0; k < known.size(); ++k) {
+    EXPECT_EQ(known[k].tube_occlusion, 0.0);
+    EXPECT_EQ(known[k].point, alone[k].point);
+  }
+  bin.length_m = -1.0;
+  EXPECT_THROW(GraspCandidates(cloud, perceived, kUp, GraspParams{}, nullptr, &bin), InputError);
+}
+
+TEST(Grasping, TheDepthOrderAtCrossingsRanksTheTubeNothingLiesOn) {
+  // Tube 1 crosses over tube 0: one tube lies over tube 0, none over tube 1, whichever order
+  // the tubes come in; two tubes side by side at one height lie over neither.
+  const AnalyticScene s = Crossing();
+  const Cloud cloud = RenderAnalyticCloud(s);
+  PerceptionResult perceived = Perfect(s, cloud);
+  EXPECT_EQ(TubesOver(perceived, kUp), (std::vector<int>{1, 0}));
+  std::swap(perceived.tubes[0], perceived.tubes[1]);
+  EXPECT_EQ(TubesOver(perceived, kUp), (std::vector<int>{0, 1}));
+  AnalyticScene side;
+  AnalyticTube a, b;
+  a.nodes = {side.AboveFloor(-0.2, 0.0, kR), side.AboveFloor(0.2, 0.0, kR)};
+  b.nodes = {side.AboveFloor(-0.2, 2 * kR + 0.001, kR), side.AboveFloor(0.2, 2 * kR + 0.001, kR)};
+  side.tubes = {a, b};
+  EXPECT_EQ(TubesOver(Perfect(side, RenderAnalyticCloud(side)), kUp), (std::vector<int>{0, 0}));
+  EXPECT_THROW(TubesOver(perceived, Vec3::Zero()), InputError);
+  // The ranking takes the tube nothing lies on before a less covered one something lies on.
+  std::vector<GraspCandidate> c(2);
+  c[0].tube_occlusion = 0.05;
+  c[0].tubes_over = 1;
+  c[1].tube_occlusion = 0.20;
+  c[1].tubes_over = 0;
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kLeastOccluded, 0).front(), 1);
+  const std::vector<double> off = {0.0, 0.1};
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kCentred, 0, nullptr, &off).front(), 1);
+  // The candidates carry their tube's count.
+  for (const GraspCandidate& g : GraspCandidates(cloud, Perfect(s, cloud), kUp, GraspParams{})) {
+    EXPECT_EQ(g.tubes_over, g.tube == 0 ? 1 : 0);
+  }
+}
+
+TEST(Grasping, OracleHoldsAFreeTubeNearestItsCentre) {
+  // Two candidates on a free tube, the higher one far from its centre: the oracle takes the
+  // one nearest the centre when given the offsets, the higher one without them.
+  std::vector<GraspCandidate> c(3);
+  c[0].tube = 0;
+  c[0].height_m = 0.1;
+  c[1].tube = 1;
+  c[1].height_m = 0.3;
+  c[2].tube = 1;
+  c[2].height_m = 0.2;
+  const std::vector<bool> free = {false, true};
+  const std::vector<double> off = {0.0, 0.2, 0.01};
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kOracle, 0, &free, &off), (std::vector<int>{2, 1, 0}));
+  EXPECT_EQ(RankGrasps(c, GraspPolicy::kOracle, 0, &free), (std::vector<int>{1, 2, 0}));
+  const std::vector<double> short_off = {0.0};
+  EXPECT_THROW(RankGrasps(c, GraspPolicy::kOracle, 0, &free, &short_off), std::invalid_argument);
+}
+
 TEST(Grasping, UnknownPolicyNamesItAndBadParamsThrow) {
   try {
     ParseGraspPolicy("greedy");

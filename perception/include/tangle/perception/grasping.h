@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "tangle/perception/bin_model.h"
 #include "tangle/perception/tubes.h"
 #include "tangle/scenes/cloud.h"
 
@@ -67,6 +68,9 @@ struct GraspCandidate {
   /// [m] the mean of the tube's covered chain samples (where something lies on it or where it
   /// runs under something); zero when tube_occlusion is 0.
   Vec3 cover_centre = Vec3::Zero();
+  /// How many other perceived tubes lie over this one somewhere: the depth order at their
+  /// crossings (TubesOver). A tube nothing lies on comes up without lifting another.
+  int tubes_over = 0;
 };
 
 struct GraspSummary {
@@ -78,10 +82,20 @@ struct GraspSummary {
 };
 
 /// Candidates of every perceived tube, in tube then cylinder then position order. `up` need
-/// not be normalized. Throws InputError for invalid params or a zero `up`.
+/// not be normalized. With `bin` (the cell's bin in the cloud's frame), measured points on or
+/// beyond its walls are no cover: a tube lying against a wall is not occluded by the wall (its
+/// end probe would otherwise run into it); they still count for the fingers' clearance. Throws
+/// InputError for invalid params, an invalid bin or a zero `up`.
 std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const PerceptionResult& perceived,
                                             const Vec3& up, const GraspParams& params,
-                                            GraspSummary* summary = nullptr);
+                                            GraspSummary* summary = nullptr,
+                                            const BinModel* bin = nullptr);
+
+/// Per perceived tube: how many other perceived tubes cross over it. Two tubes cross where
+/// their fitted axes, seen along `up`, pass within the sum of their radii; the one whose axis is
+/// higher there by more than the lower one's radius lies over the other (tubes side by side, at
+/// one height, do not). `up` need not be normalized; zero `up` throws InputError.
+std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up);
 
 enum class GraspPolicy {
   kHighest,
@@ -119,12 +133,16 @@ std::vector<double> GraspSlideOutOffsets(const PerceptionResult& perceived,
 
 /// Candidate indices, best first:
 /// - highest: by height;
-/// - least_occluded: by tube_occlusion, then height;
+/// - least_occluded: the tube the fewest other tubes lie over (tubes_over), then the least
+///   covered (tube_occlusion), then height;
 /// - longest_free_stretch: by free_stretch_m, then height;
 /// - random: a uniform shuffle from `seed`;
 /// - oracle: tubes with `oracle_free[tube]` first (ground truth free_to_lift mapped onto the
-///   perceived tubes by the caller), then height. Throws std::invalid_argument when
-///   `oracle_free` is missing or too short for oracle;
+///   perceived tubes by the caller); then, when `centre_offsets` is given, as centred (the
+///   least occluded tube, nearest its centre, where the truth's lift test held it); then
+///   height. Throws
+///   std::invalid_argument when `oracle_free` is missing or too short, or `centre_offsets` of
+///   another size than `candidates`;
 /// - centred: the least occluded tube (as least_occluded), grasped nearest its centre
 ///   (`centre_offsets`, GraspCentreOffsets), then height: a tube held near its centre comes up
 ///   level instead of swinging its far end through the pile. Throws std::invalid_argument when
