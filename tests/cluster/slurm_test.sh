@@ -25,18 +25,22 @@ kTimeLimitMin=1  # Slurm's smallest time limit
 # 40 s under a 1-minute limit a running task is warned at the first pass after it started.
 # Shard 1 is submitted ~8 s before a pass, so its first run is warned a few seconds in (the
 # scene in flight is finished); a requeued run starts ~121 s after the requeue, ~25 s before a
-# pass. Shard 1 gets ~30 s of work: its first run is still busy at the first pass even when
-# scenes run 3x faster than calibrated (a 15 s shard finished unwarned in a loaded run), and
-# the ~80 s of its first four runs (3 requeues) leave a 2.5x margin the other way.
+# pass. Shard 1 gets ~40 s of work: its first run is still busy at the first pass even when
+# scenes run 5x faster than calibrated (the calibration runs beside the two tasks of step 0,
+# the shards beside one: a 30 s shard ran in 6.8 s and finished unwarned once scenes took
+# 0.14 s), and the ~80 s of its first four runs (3 requeues) leave a 2x margin the other way.
 kWarnLeadS=40
 kSubmitBeforePassS=8
 kPassPeriodS=30
-kShardWorkS=30
+kShardWorkS=40
 kMaxRequeues=3
 kMinScenesPerShard=5
 # The hard-limit task: far more work than one run under the limit (Slurm kills at the first
-# 30 s pass after the limit, so at 60-90 s), which it would take minutes to finish.
-kLimitScenes=400
+# 30 s pass after the limit, so at 60-90 s). 400 scenes were enough at ~0.2 s a scene; at
+# 0.14 s (7 scenes/s) they finished in 57 s, before the limit. 10000 take ~20 min here and
+# still several minutes on a machine 5x faster; the task is cancelled in its second run, so
+# the larger count costs no time.
+kLimitScenes=10000
 kLimitDeadlineS=330
 kMergeDeadlineS=900
 
@@ -140,19 +144,20 @@ if submit --outputs none --logs "$work/logs-missing" "$kSpec" 2 "$work/missing" 
 fi
 
 echo "== 2. time each scene here, to size the shards ($(elapsed))"
-# Two single-thread runs side by side, as the two shards will run; twice, keeping the faster
-# round (a round that met a burst of load elsewhere overstates the time a scene takes).
+# Two single-thread runs side by side, as the two shards will run, 6 scenes each (process
+# start-up spread over more scenes); twice, keeping the faster round (a round that met a burst
+# of load elsewhere overstates the time a scene takes).
 scene_ms=
 for round in 1 2; do
   t0=$(now_ms)
   calibration_pids=()
   for k in 0 1; do
-    "$tangle" dataset "$kSpec" --count 6 --shard "$k/2" --threads 1 --outputs none -q \
+    "$tangle" dataset "$kSpec" --count 12 --shard "$k/2" --threads 1 --outputs none -q \
       -o "$work/calibrate-$round" >/dev/null &
     calibration_pids+=($!)
   done
   for p in "${calibration_pids[@]}"; do wait "$p" || fail "calibration run failed"; done
-  ms=$((($(now_ms) - t0) / 3))
+  ms=$((($(now_ms) - t0) / 6))
   [ -z "$scene_ms" ] || [ "$ms" -lt "$scene_ms" ] && scene_ms=$ms
 done
 per_shard=$(((kShardWorkS * 1000 + scene_ms - 1) / scene_ms))
