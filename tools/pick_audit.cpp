@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "tangle/perception/grasping.h"
 #include "tangle/picking/clearing.h"
 #include "tangle/scenes/data_dir.h"
 #include "tangle/scenes/io.h"
@@ -168,33 +169,9 @@ void WriteFeatures(const tangle::CycleView& v, const tangle::EntanglementTruth& 
     const int pt = v.candidates[static_cast<std::size_t>(c)].tube;
     if (rank[static_cast<std::size_t>(pt)] < 0) rank[static_cast<std::size_t>(pt)] = next++;
   }
-  // Depth order at crossings: cylinders of two tubes whose axes pass within the sum of their
-  // radii seen from above; the higher one there lies over the other.
-  std::vector<std::vector<char>> over(tubes.size(), std::vector<char>(tubes.size(), 0));
-  for (std::size_t a = 0; a < tubes.size(); ++a) {
-    for (std::size_t b = 0; b < tubes.size(); ++b) {
-      if (a == b) continue;
-      for (const auto& ca : tubes[a].cylinders) {
-        for (const auto& cb : tubes[b].cylinders) {
-          const Vec3 a0 = T * ca.end0, a1 = T * ca.end1, b0 = T * cb.end0, b1 = T * cb.end1;
-          double best = std::numeric_limits<double>::infinity();
-          double dz = 0.0;
-          for (int i = 0; i <= 20; ++i) {
-            const Vec3 p = a0 + (a1 - a0) * (i / 20.0);
-            for (int j = 0; j <= 20; ++j) {
-              const Vec3 q = b0 + (b1 - b0) * (j / 20.0);
-              const double d = (p - q).head<2>().norm();
-              if (d < best) {
-                best = d;
-                dz = p.z() - q.z();
-              }
-            }
-          }
-          if (best < ca.radius_m + cb.radius_m && dz > ca.radius_m) over[a][b] = 1;
-        }
-      }
-    }
-  }
+  // Depth order at crossings, as the ranking sees it (TubesOver's pairs).
+  const std::vector<std::vector<char>> over =
+      tangle::TubesLyingOver(v.perceived, T.linear().transpose() * Vec3::UnitZ());
   for (std::size_t t = 0; t < tubes.size(); ++t) {
     if (rank[t] < 0) continue;
     double occlusion = 0.0, top = -1.0;

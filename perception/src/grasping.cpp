@@ -484,7 +484,8 @@ std::vector<std::string> GraspPolicyNames() {
           "centred", "slide_out"};
 }
 
-std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up_in) {
+std::vector<std::vector<char>> TubesLyingOver(const PerceptionResult& perceived,
+                                              const Vec3& up_in) {
   if (!up_in.allFinite() || up_in.norm() < 1e-9) {
     throw InputError("TubesOver: the up direction must be finite and non-zero");
   }
@@ -501,6 +502,12 @@ std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up_in)
       }
     }
   }
+  return over;
+}
+
+std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up) {
+  const std::vector<std::vector<char>> over = TubesLyingOver(perceived, up);
+  const std::size_t n = over.size();
   std::vector<int> count(n, 0);
   for (std::size_t a = 0; a < n; ++a) {
     for (std::size_t b = 0; b < n; ++b) count[b] += over[a][b];

@@ -91,10 +91,15 @@ std::vector<GraspCandidate> GraspCandidates(const Cloud& cloud, const Perception
                                             GraspSummary* summary = nullptr,
                                             const BinModel* bin = nullptr);
 
-/// Per perceived tube: how many other perceived tubes cross over it. Two tubes cross where
-/// their fitted axes, seen along `up`, pass within the sum of their radii; the one whose axis is
-/// higher there by more than the lower one's radius lies over the other (tubes side by side, at
-/// one height, do not). `up` need not be normalized; zero `up` throws InputError.
+/// Which perceived tube lies over which: `[a][b]` is 1 when tube a crosses over tube b at some
+/// pair of their cylinders. Two tubes cross where their fitted axes, seen along `up`, pass
+/// within the sum of their radii; the one whose axis is higher there by more than the lower
+/// one's radius lies over the other (tubes side by side, at one height, do not). `up` need not
+/// be normalized; zero `up` throws InputError.
+std::vector<std::vector<char>> TubesLyingOver(const PerceptionResult& perceived, const Vec3& up);
+
+/// Per perceived tube: how many other perceived tubes cross over it (TubesLyingOver's column
+/// sums).
 std::vector<int> TubesOver(const PerceptionResult& perceived, const Vec3& up);
 
 enum class GraspPolicy {
