@@ -30,6 +30,7 @@
 #include "tangle/perception/join_evidence.h"
 #include "tangle/perception/organized_pipeline.h"
 #include "tangle/perception/tube_joining.h"
+#include "tangle/perception/tubes.h"
 #include "tangle/scenes/capture.h"
 #include "tangle/scenes/error.h"
 #include "tangle/scenes/io.h"
@@ -158,7 +159,7 @@ void WritePerceived(const SceneRun& r, std::ofstream& perceived_csv) {
     const PerceivedTubeMetrics& pm = m.perceived[j];
     std::set<int> tube_labels;
     std::string members;  // fitted cylinder:label in the tube's order ('?' a split piece)
-    int bridges = 0, degree3 = 0;
+    int bridges = 0;
     for (const Cylinder& c : pt.cylinders) {
       if (c.inlier_count == 0) {
         ++bridges;
@@ -174,12 +175,7 @@ void WritePerceived(const SceneRun& r, std::ofstream& perceived_csv) {
       }
       members += (members.empty() ? "" : " ") + member;
     }
-    std::vector<int> degree(pt.nodes.size(), 0);
-    for (const auto& pn : pt.piece_nodes) {
-      ++degree[pn[0]];
-      ++degree[pn[1]];
-    }
-    for (const int g : degree) degree3 += g >= 3;
+    const int degree3 = static_cast<int>(GraphOf(pt).BranchPoints().size());
     perceived_csv << name << ',' << j << ',' << (pm.pure ? 1 : 0) << ',' << pt.cylinders.size()
                   << ',' << pm.cylinders_lying << ',' << bridges << ',' << tube_labels.size() << ','
                   << degree3 << ',' << pt.length_m << ',' << members << '\n';
