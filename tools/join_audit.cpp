@@ -9,7 +9,9 @@
 // label most of its inlier pixels carry and that share, whether it is an end cap),
 // OUT_DIR/pairs.csv (every end pair of different cylinders within the joining's distance:
 // both labels, angular distance, axis skew, the visibility test, the occlusion evidence along
-// the bridge, whether the chain joining united it), OUT_DIR/tubes.csv (per true tube: its
+// the bridge, whether the chain joining united it, its sort key if a candidate (else -1), both
+// ends' chains, what the range image shows along the bridge as shares and as a per-sample
+// trace, and the cylinder most often in front), OUT_DIR/tubes.csv (per true tube: its
 // score and why) and OUT_DIR/perceived.csv (per perceived tube: pure or not, its pieces lying
 // on a true tube, bridge pieces, how many true tubes its fitted cylinders' labels name, branch
 // points, its fitted cylinders with their labels). Labels are tube indices (-1 none).
@@ -106,25 +108,117 @@ struct SceneRun {
   std::vector<CylinderLabel> labels;
 };
 
+// What the range image shows along a pair's bridge (the Hermite curve GapBehindFraction
+// samples): per sample the measured surface is missing (no measurement: the near placeholder
+// or nothing), behind the predicted tube top by more than `tol` (seen empty), at it, or in
+// front (occluded); for the samples in front, the fitted cylinder owning that cell (the most
+// frequent one that is neither end's), and how many lie less than 3 radii in front of the
+// bridge's axis (the bridge would run through the occluder's body).
+struct GapEvidence {
+  double missing = 0, empty = 0, at = 0, front = 0, through = 0;
+  int occluder = -1;
+  // Per sample from a to b: '.' missing, 'e' empty, 'a' at the tube top, in front: 'A', 'B', ...
+  // per occluding cylinder in order of appearance, '#' one of the pair's, '?' no cylinder's.
+  std::string trace;
+};
+
+GapEvidence EvidenceAlong(const RangeImage& image, const OrganizedGrid& grid,
+                          const std::vector<int>& inlier_of, const Vec3& a, const Vec3& oa,
+                          const Vec3& b, const Vec3& ob, double radius, double tol, int ca,
+                          int cb) {
+  const double length = (b - a).norm();
+  const int n = std::max(2, static_cast<int>(length / 0.002));
+  const Vec3 m0 = length * oa, m1 = -length * ob;
+  const int margin = (image.projection().width - grid.width) / 2;
+  GapEvidence e;
+  std::map<int, int> occluders;
+  std::map<int, char> letter;
+  int samples = 0;
+  for (int k = 1; k <= n; ++k) {
+    const double t = static_cast<double>(k) / (n + 1), t2 = t * t, t3 = t2 * t;
+    const Vec3 q = (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
+                   (t3 - t2) * m1;
+    double u, v;
+    if (!image.projection().Project(q, &u, &v)) continue;
+    const int iu = static_cast<int>(std::lround(u)), iv = static_cast<int>(std::lround(v));
+    const float depth = image.DepthAt(iu, iv);
+    ++samples;
+    const double top = q.z() - radius;
+    if (!std::isfinite(depth) || depth < 0.02f) {
+      ++e.missing;
+      e.trace += '.';
+    } else if (depth > top + tol) {
+      ++e.empty;
+      e.trace += 'e';
+    } else if (depth >= top - tol) {
+      ++e.at;
+      e.trace += 'a';
+    } else {
+      ++e.front;
+      if (q.z() - depth < 3 * radius) ++e.through;
+      const int gu = iu - margin, gv = iv - margin;
+      if (gu >= 0 && gv >= 0 && gu < grid.width && gv < grid.height) {
+        const int owner = inlier_of[gv * grid.width + gu];
+        if (owner >= 0 && owner != ca && owner != cb) {
+          ++occluders[owner];
+          if (!letter.count(owner)) letter[owner] = static_cast<char>('A' + letter.size() % 26);
+          e.trace += letter[owner];
+        } else {
+          e.trace += owner >= 0 ? '#' : '?';
+        }
+      } else {
+        e.trace += '?';
+      }
+    }
+  }
+  if (samples > 0) {
+    e.missing /= samples;
+    e.empty /= samples;
+    e.at /= samples;
+    e.front /= samples;
+    e.through /= samples;
+  }
+  int best = 0;
+  for (const auto& [c, count] : occluders) {
+    if (count > best) {
+      best = count;
+      e.occluder = c;
+    }
+  }
+  return e;
+}
+
 void WritePairs(const SceneRun& r, const OrganizedPipeline& pipeline, std::ofstream& pair_csv) {
   const std::string& name = r.name;
   const Cloud& cloud = r.cloud;
   const OrganizedDetails& d = r.d;
   const int n = static_cast<int>(d.cylinders.size());
-  // Joined end pairs from the chains.
+  // Joined end pairs from the chains, and each cylinder's chain.
   std::set<std::pair<int, int>> joined;
-  for (const JoinedTube& t : d.chains) {
+  std::vector<int> chain_of(n, -1);
+  for (std::size_t c = 0; c < d.chains.size(); ++c) {
+    const JoinedTube& t = d.chains[c];
+    for (const int k : t.cylinders) chain_of[k] = static_cast<int>(c);
     for (std::size_t k = 1; k < t.cylinders.size(); ++k) {
       const int ea = 2 * t.cylinders[k - 1] + (t.reversed[k - 1] ? 0 : 1);
       const int eb = 2 * t.cylinders[k] + (t.reversed[k] ? 1 : 0);
       joined.insert({std::min(ea, eb), std::max(ea, eb)});
     }
   }
+  std::vector<int> inlier_of(d.grid.size(), -1);
+  for (int i = 0; i < n; ++i) {
+    for (const int c : d.cylinders[i].inliers) inlier_of[c] = i;
+  }
   std::vector<Cylinder> cylinders;
   for (const auto& oc : d.cylinders) cylinders.push_back(oc.cylinder);
   const RangeImage image =
       JoiningRangeImage(cloud, d.grid, pipeline.params().joining.missing_pixels_cover);
   const JoiningParams& jp = pipeline.params().joining.paper;
+  std::map<std::pair<int, int>, double> key;
+  for (const JoinCandidate& c : ChainCandidates(cylinders, &image, jp, nullptr,
+                                                MakeJoinTest(pipeline.params().joining.evidence))) {
+    key[{std::min(c.a, c.b), std::max(c.a, c.b)}] = c.cost_m;
+  }
   for (int ea = 0; ea < 2 * n; ++ea) {
     for (int eb = ea + 1; eb < 2 * n; ++eb) {
       if (ea / 2 == eb / 2) continue;
@@ -134,14 +228,23 @@ void WritePairs(const SceneRun& r, const OrganizedPipeline& pipeline, std::ofstr
       if (euclid > jp.max_distance_m) continue;
       const Vec3 oa = Outward(cylinders, ea), ob = Outward(cylinders, eb);
       const bool visible = GapIsCovered(image, a, b, jp.visibility_radius_m);
-      const double behind = GapBehindFraction(
-          image, a, oa, b, ob, 0.5 * (ca.radius_m + cb.radius_m), jp.behind_tolerance_m);
+      const double radius = 0.5 * (ca.radius_m + cb.radius_m);
+      const double behind = GapBehindFraction(image, a, oa, b, ob, radius, jp.behind_tolerance_m);
       const double angular = AngularDistanceDeg(a, oa, b, ob);
-      char row[256];
-      std::snprintf(row, sizeof row, "%s,%d,%d,%d,%d,%.5f,%.1f,%.5f,%d,%.4f,%d\n", name.c_str(), ea,
-                    eb, r.labels[ea / 2].label, r.labels[eb / 2].label, euclid, angular,
-                    AxisSkew(a, oa, b, ob), visible ? 1 : 0, behind,
-                    joined.count({ea, eb}) ? 1 : 0);
+      const GapEvidence e = EvidenceAlong(image, d.grid, inlier_of, a, oa, b, ob, radius,
+                                          jp.behind_tolerance_m, ea / 2, eb / 2);
+      const auto k = key.find({ea, eb});
+      const int occ_label = e.occluder >= 0 ? r.labels[e.occluder].label : -2;
+      const int occ_chain = e.occluder >= 0 ? chain_of[e.occluder] : -2;
+      char row[1024];
+      std::snprintf(row, sizeof row,
+                    "%s,%d,%d,%d,%d,%.5f,%.1f,%.5f,%d,%.4f,%d,%.5f,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,"
+                    "%d,%d,%d,%s\n",
+                    name.c_str(), ea, eb, r.labels[ea / 2].label, r.labels[eb / 2].label, euclid,
+                    angular, AxisSkew(a, oa, b, ob), visible ? 1 : 0, behind,
+                    joined.count({ea, eb}) ? 1 : 0, k == key.end() ? -1.0 : k->second,
+                    chain_of[ea / 2], chain_of[eb / 2], e.missing, e.empty, e.at, e.front,
+                    e.through, e.occluder, occ_label, occ_chain, e.trace.c_str());
       pair_csv << row;
     }
   }
@@ -323,7 +426,9 @@ int main(int argc, char** argv) {
     std::ofstream cyl(out / "cylinders.csv"), pairs(out / "pairs.csv"), tubes(out / "tubes.csv");
     cyl << "scene,cyl,segment,x0,y0,z0,x1,y1,z1,radius,length,inliers,label,share,second,"
            "second_share,arc_deg,arc_gap_deg,end_cap\n";
-    pairs << "scene,ea,eb,label_a,label_b,euclid,angular_deg,skew,visible,behind,joined\n";
+    pairs
+        << "scene,ea,eb,label_a,label_b,euclid,angular_deg,skew,visible,behind,joined,key,chain_a,"
+           "chain_b,missing,empty,at,front,through,occluder,occluder_label,occluder_chain,trace\n";
     std::ofstream perceived(out / "perceived.csv");
     perceived << "scene,tube,pure,cylinders,lying,bridges,labels,branch_points,length,members\n";
     tubes << "scene,tube,status,reason,visible_fraction,visible_length,cylinders,chains,merged,"

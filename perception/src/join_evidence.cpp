@@ -25,6 +25,7 @@ void JoinEvidenceParams::Validate() const {
   c.NonNegative("max_skew_m", max_skew_m);
   c.NonNegative("max_skew_per_gap", max_skew_per_gap);
   c.NonNegative("skew_min_gap_m", min_gap_m);
+  c.NonNegative("max_skew_cap_m", max_skew_cap_m);
 }
 
 JoinTest MakeJoinTest(const JoinEvidenceParams& params) {
@@ -34,7 +35,10 @@ JoinTest MakeJoinTest(const JoinEvidenceParams& params) {
                   double /*radius_m*/) {
     const double gap = (b - a).norm();
     if (gap < params.min_gap_m) return 0.0;
-    const double limit = std::max(params.max_skew_m, params.max_skew_per_gap * gap);
+    const double grown = params.max_skew_cap_m > 0
+                             ? std::min(params.max_skew_cap_m, params.max_skew_per_gap * gap)
+                             : params.max_skew_per_gap * gap;
+    const double limit = std::max(params.max_skew_m, grown);
     return AxisSkew(a, a_out, b, b_out) > limit ? std::numeric_limits<double>::infinity() : 0.0;
   };
 }

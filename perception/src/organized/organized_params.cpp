@@ -97,6 +97,7 @@ void OrganizedJoiningFields(V& v, J& j) {
   v("max_skew_m", j.evidence.max_skew_m, NonNegative{});
   v("max_skew_per_gap", j.evidence.max_skew_per_gap, NonNegative{});
   v("skew_min_gap_m", j.evidence.min_gap_m, NonNegative{});
+  v("max_skew_cap_m", j.evidence.max_skew_cap_m, NonNegative{});
   v("bridge_max_gap_m", j.bridge_max_gap_m, NonNegative{});
   v("bridge_min_gap_m", j.bridge_min_gap_m, NonNegative{});
   v("bridge_piece_m", j.bridge_piece_m, Positive{});

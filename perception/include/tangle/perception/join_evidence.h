@@ -29,6 +29,10 @@ struct JoinEvidenceParams {
   /// chain turns at every 2 cm or more): its axes then pass each other by up to a fraction of
   /// the gap. A fifth: right joins of chains measured up to 0.16 (docs/full_bins.md).
   double max_skew_per_gap = 0.2;
+  /// [m] The gap's share of the allowance grows up to this, no further: the end axes of two
+  /// tubes that cross in contact pass each other at two radii (25 mm), so a skew near that is
+  /// a crossing whatever the gap. 0 = no cap.
+  double max_skew_cap_m = 0.0;
   /// [m] End pairs closer than this are not tested: points on the centrelines of two tubes
   /// that do not interpenetrate are at least two radii apart, so such a pair is one tube.
   double min_gap_m = 0.025;
