@@ -66,17 +66,34 @@ TEST(JoinEvidence, RefusesACrossingButJoinsABend) {
   no_exemption.min_gap_m = 0;
   EXPECT_EQ(JoinTubes(close, nullptr, p, &st, MakeJoinTest(no_exemption)).size(), 2u);
   // A long gap may hold two bends about different axes: a skew of up to a fifth of the gap
-  // passes (18 cm gap, 3 cm skew), more does not (4.5 cm).
+  // passes (7 cm gap, 1.3 cm skew), more does not (1.5 cm); the allowance stops growing at
+  // max_skew_cap_m, so at 18 cm 1.7 cm passes and 2 cm (near the two radii of a crossing)
+  // does not.
   const JoinEvidenceParams defaults;
-  const double gap = 0.18;
-  ASSERT_GT(defaults.max_skew_per_gap * gap, 0.03);
-  ASSERT_LT(defaults.max_skew_per_gap * gap, 0.045);
-  for (const double skew : {0.03, 0.045}) {
+  ASSERT_GT(defaults.max_skew_per_gap * 0.07, 0.013);
+  ASSERT_LT(defaults.max_skew_per_gap * 0.07, 0.015);
+  ASSERT_GT(defaults.max_skew_cap_m, 0.017);
+  ASSERT_LT(defaults.max_skew_cap_m, 0.02);
+  struct Case {
+    double gap_m, skew_m;
+    bool joined;
+  };
+  for (const Case& c : {Case{0.07, 0.013, true}, Case{0.07, 0.015, false}, Case{0.18, 0.017, true},
+                        Case{0.18, 0.02, false}}) {
+    const double z = kDepth_m - c.skew_m;
     const std::vector<Cylinder> far = {
         MakeCylinder({0, 0, kDepth_m}, {0.07, 0, kDepth_m}),
-        MakeCylinder({0.07 + gap, 0, kDepth_m - skew}, {0.07 + gap, 0.2, kDepth_m - skew})};
-    EXPECT_EQ(JoinTubes(far, nullptr, p, &st, test).size(), skew < 0.04 ? 1u : 2u) << skew;
+        MakeCylinder({0.07 + c.gap_m, 0, z}, {0.07 + c.gap_m, 0.2, z})};
+    EXPECT_EQ(JoinTubes(far, nullptr, p, &st, test).size(), c.joined ? 1u : 2u)
+        << c.gap_m << " m gap, " << c.skew_m << " m skew";
   }
+  // Without the cap the fifth of the gap holds at 18 cm too.
+  JoinEvidenceParams uncapped;
+  uncapped.max_skew_cap_m = 0;
+  const std::vector<Cylinder> far = {
+      MakeCylinder({0, 0, kDepth_m}, {0.07, 0, kDepth_m}),
+      MakeCylinder({0.25, 0, kDepth_m - 0.03}, {0.25, 0.2, kDepth_m - 0.03})};
+  EXPECT_EQ(JoinTubes(far, nullptr, p, &st, MakeJoinTest(uncapped)).size(), 1u);
   // Off: no test at all.
   JoinEvidenceParams off;
   off.max_skew_m = 0;
