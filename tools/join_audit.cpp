@@ -108,12 +108,12 @@ struct SceneRun {
   std::vector<CylinderLabel> labels;
 };
 
-// What the range image shows along a pair's bridge (the Hermite curve GapBehindFraction
-// samples): per sample the measured surface is missing (no measurement: the near placeholder
-// or nothing), behind the predicted tube top by more than `tol` (seen empty), at it, or in
-// front (occluded); for the samples in front, the fitted cylinder owning that cell (the most
-// frequent one that is neither end's), and how many lie less than 3 radii in front of the
-// bridge's axis (the bridge would run through the occluder's body).
+// What the range image shows along a pair's bridge (its BridgeSamples): per sample the measured
+// surface is missing (no measurement: the near placeholder or nothing), behind the predicted tube
+// top by more than `tol` (seen empty), at it, or in front (occluded); for the samples in front, the
+// fitted cylinder owning that cell (the most frequent one that is neither end's), and how many lie
+// less than 3 radii in front of the bridge's axis (the bridge would run through the occluder's
+// body).
 struct GapEvidence {
   double missing = 0, empty = 0, at = 0, front = 0, through = 0;
   int occluder = -1;
@@ -126,18 +126,12 @@ GapEvidence EvidenceAlong(const RangeImage& image, const OrganizedGrid& grid,
                           const std::vector<int>& inlier_of, const Vec3& a, const Vec3& oa,
                           const Vec3& b, const Vec3& ob, double radius, double tol, int ca,
                           int cb) {
-  const double length = (b - a).norm();
-  const int n = std::max(2, static_cast<int>(length / 0.002));
-  const Vec3 m0 = length * oa, m1 = -length * ob;
   const int margin = (image.projection().width - grid.width) / 2;
   GapEvidence e;
   std::map<int, int> occluders;
   std::map<int, char> letter;
   int samples = 0;
-  for (int k = 1; k <= n; ++k) {
-    const double t = static_cast<double>(k) / (n + 1), t2 = t * t, t3 = t2 * t;
-    const Vec3 q = (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
-                   (t3 - t2) * m1;
+  for (const Vec3& q : BridgeSamples(a, oa, b, ob)) {
     double u, v;
     if (!image.projection().Project(q, &u, &v)) continue;
     const int iu = static_cast<int>(std::lround(u)), iv = static_cast<int>(std::lround(v));

@@ -112,17 +112,26 @@ bool GapIsCovered(const RangeImage& image, const Vec3& a, const Vec3& b, double 
   return image.AnyNearer(0.5 * (ua + ub), 0.5 * (va + vb), radius_px, std::max(a.z(), b.z()));
 }
 
-double GapBehindFraction(const RangeImage& image, const Vec3& a, const Vec3& a_out, const Vec3& b,
-                         const Vec3& b_out, double radius_m, double tolerance_m) {
+std::vector<Vec3> BridgeSamples(const Vec3& a, const Vec3& a_out, const Vec3& b,
+                                const Vec3& b_out) {
   const double length = (b - a).norm();
   constexpr double kSampleStep_m = 0.002;
   const int n = std::max(2, static_cast<int>(length / kSampleStep_m));
   const Vec3 m0 = length * a_out, m1 = -length * b_out;
-  int seen = 0, behind = 0;
+  std::vector<Vec3> samples;
+  samples.reserve(n);
   for (int k = 1; k <= n; ++k) {
     const double t = static_cast<double>(k) / (n + 1), t2 = t * t, t3 = t2 * t;
-    const Vec3 q = (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
-                   (t3 - t2) * m1;
+    samples.push_back((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
+                      (t3 - t2) * m1);
+  }
+  return samples;
+}
+
+double GapBehindFraction(const RangeImage& image, const Vec3& a, const Vec3& a_out, const Vec3& b,
+                         const Vec3& b_out, double radius_m, double tolerance_m) {
+  int seen = 0, behind = 0;
+  for (const Vec3& q : BridgeSamples(a, a_out, b, b_out)) {
     double u, v;
     if (!image.projection().Project(q, &u, &v)) continue;
     const float depth =

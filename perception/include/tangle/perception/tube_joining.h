@@ -50,12 +50,15 @@ double AngularDistanceDeg(const Vec3& a, const Vec3& a_out, const Vec3& b, const
 /// than the deeper end point.
 bool GapIsCovered(const RangeImage& image, const Vec3& a, const Vec3& b, double radius_m);
 
+/// The bridge a join from end point a (outward direction a_out) to b (b_out) implies, as
+/// samples about every 2 mm, ends excluded (at least 2): the cubic Hermite curve from a to b
+/// tangent to a_out at a and to -b_out at b (the curve the organized pipeline fills in).
+std::vector<Vec3> BridgeSamples(const Vec3& a, const Vec3& a_out, const Vec3& b, const Vec3& b_out);
+
 /// Occlusion evidence of a join from end point a (outward direction a_out) to b (b_out):
-/// the fraction of samples (about every 2 mm, ends excluded) of the cubic Hermite curve from
-/// a to b, tangent to a_out at a and to -b_out at b (the bridge the organized pipeline fills
-/// in), where the range image shows a surface deeper than the predicted tube's top
-/// (sample depth - radius_m) by more than tolerance_m. Pixels without a depth count as no
-/// evidence either way. 0 when nothing projects.
+/// the fraction of its BridgeSamples where the range image shows a surface deeper than the
+/// predicted tube's top (sample depth - radius_m) by more than tolerance_m. Pixels without a depth
+/// count as no evidence either way. 0 when nothing projects.
 double GapBehindFraction(const RangeImage& image, const Vec3& a, const Vec3& a_out, const Vec3& b,
                          const Vec3& b_out, double radius_m, double tolerance_m);
 
