@@ -64,6 +64,25 @@ struct CylinderTerms {
         dz[i] = context.dir_z[rays.ids[i]];
       }
     }
+    FromDirections(n, c, ot);
+  }
+
+  // The terms of the n directions (x[i], y[i], z[i]), lane i from index i.
+  __attribute__((always_inline)) void Compute(const double* x, const double* y, const double* z,
+                                              unsigned n, const Capsule& c,
+                                              const CapsuleOriginTerms& ot) {
+    for (unsigned i = 0; i < n; ++i) {
+      dx[i] = x[i];
+      dy[i] = y[i];
+      dz[i] = z[i];
+    }
+    FromDirections(n, c, ot);
+  }
+
+ private:
+  // The terms of the directions already in dx, dy, dz.
+  __attribute__((always_inline)) void FromDirections(unsigned n, const Capsule& c,
+                                                     const CapsuleOriginTerms& ot) {
     const double wx = c.w.x(), wy = c.w.y(), wz = c.w.z();
     const double px = ot.o_perp.x(), py = ot.o_perp.y(), pz = ot.o_perp.z();
     const double cc = ot.c_cylinder;

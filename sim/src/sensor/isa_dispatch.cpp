@@ -2,6 +2,7 @@
 
 #include <cstring>
 
+#include "sensor/alone_kernels.h"
 #include "sensor/box_kernels.h"
 #include "sensor/capsule_kernels.h"
 #include "sensor/noise_kernels.h"
@@ -87,6 +88,24 @@ __attribute__((target("avx2"))) void NoiseAvx2(NoiseLanes* lanes, const NoisePar
 }
 #endif
 
+int AloneBlockBaseline(const AloneTube& alone, const FrameSetup& f, const AloneRays& rays,
+                       const int* candidates, int n_candidates, ShadowPacket* shadow) {
+  return AloneBlockBody(alone, f, rays, candidates, n_candidates, shadow);
+}
+#ifdef TANGLE_X86_KERNELS
+__attribute__((target("avx512f"))) int AloneBlockAvx512(const AloneTube& alone, const FrameSetup& f,
+                                                        const AloneRays& rays,
+                                                        const int* candidates, int n_candidates,
+                                                        ShadowPacket* shadow) {
+  return AloneBlockBody(alone, f, rays, candidates, n_candidates, shadow);
+}
+__attribute__((target("avx2"))) int AloneBlockAvx2(const AloneTube& alone, const FrameSetup& f,
+                                                   const AloneRays& rays, const int* candidates,
+                                                   int n_candidates, ShadowPacket* shadow) {
+  return AloneBlockBody(alone, f, rays, candidates, n_candidates, shadow);
+}
+#endif
+
 }  // namespace
 
 CapsuleKernels ChooseCapsuleKernels(const std::string& embree_config) {
@@ -116,6 +135,14 @@ ShadeFunction ShadeKernel(const char* isa) {
   if (std::strcmp(isa, "avx2") == 0) return ShadeAvx2;
 #endif
   return ShadeBaseline;
+}
+
+AloneBlockFunction AloneBlockKernel(const char* isa) {
+#ifdef TANGLE_X86_KERNELS
+  if (std::strcmp(isa, "avx512f") == 0) return AloneBlockAvx512;
+  if (std::strcmp(isa, "avx2") == 0) return AloneBlockAvx2;
+#endif
+  return AloneBlockBaseline;
 }
 
 NoiseFunction NoiseKernel(const char* isa) {

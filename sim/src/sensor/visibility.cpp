@@ -16,6 +16,7 @@
 #include <utility>
 #include <vector>
 
+#include "sensor/alone_kernels.h"
 #include "sensor/capsules.h"
 #include "sensor/frame.h"
 #include "sensor/huge_pages.h"
@@ -97,18 +98,22 @@ constexpr double kScreenBoundsPadding_px = 2.0;
 // bounding rectangle.
 constexpr double kPieceRadii = 4.0;
 
-// A piece of a capsule's axis, world frame.
+// A piece of a capsule's axis, world frame, and the segment it is part of.
 struct Piece {
   Vec3 a, b;
+  int segment;
 };
 
+// In segment order.
 std::vector<Piece> Pieces(const TubeCapsules& tube) {
   std::vector<Piece> pieces;
-  for (const Capsule& c : tube.segments) {
+  for (std::size_t s = 0; s < tube.segments.size(); ++s) {
+    const Capsule& c = tube.segments[s];
     const int n =
         std::clamp(static_cast<int>(std::ceil(c.length / (kPieceRadii * tube.radius_m))), 1, 1000);
     for (int i = 0; i < n; ++i) {
-      pieces.push_back({c.a + (c.length * i / n) * c.w, c.a + (c.length * (i + 1) / n) * c.w});
+      pieces.push_back({c.a + (c.length * i / n) * c.w, c.a + (c.length * (i + 1) / n) * c.w,
+                        static_cast<int>(s)});
     }
   }
   return pieces;
@@ -185,20 +190,30 @@ bool BlockMayMeetPiece(const FrameSetup& f, int bx, int by, const Vec3& a_rel, c
   return LineSegmentDistance2(d, a_rel, b_rel) <= reach * reach;
 }
 
-// The 4 x 4 pixel blocks whose camera rays may meet `tube`, as row-major indices over
-// f.blocks_y x f.blocks_x in increasing order: within the screen box of each piece, the blocks
-// BlockMayMeetPiece keeps. With lens distortion or a piece reaching behind the camera, every
-// block is kept.
-std::vector<int> TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
+// The 4 x 4 pixel blocks whose camera rays may meet a tube, and for each the segments whose
+// capsules they may meet.
+struct TubeBlockList {
+  bool every = false;       // every block, the segments not known (lens distortion, or a piece
+                            // reaching behind the camera): cast through the tube's Embree scene
+  std::vector<int> blocks;  // row-major indices over f.blocks_y x f.blocks_x, increasing
+  // Block blocks[i] may meet segments[first[i] .. first[i + 1]), in increasing order.
+  std::vector<int> first, segments;
+};
+
+// The blocks of `tube`: within the screen box of each piece, the blocks BlockMayMeetPiece
+// keeps, each with the segments of the pieces that kept it.
+TubeBlockList TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
   const std::size_t blocks = static_cast<std::size_t>(f.blocks_x) * f.blocks_y;
-  auto all = [&] {
-    std::vector<int> every(blocks);
-    for (std::size_t b = 0; b < blocks; ++b) every[b] = static_cast<int>(b);
-    return every;
-  };
-  if (f.x_of_u.empty()) return all();
-  thread_local std::vector<std::uint8_t> mask;
-  mask.assign(blocks, 0);
+  TubeBlockList out;
+  // Per block the last link of its list of segments (-1: none); links[l] = {segment, the
+  // previous link}. Pieces come in segment order, so a block's links run from its highest
+  // segment down, and a segment already listed for a block is its last link's.
+  thread_local std::vector<int> last;
+  thread_local std::vector<std::array<int, 2>> links;
+  if (last.size() != blocks) last.assign(blocks, -1);  // and left so below
+  links.clear();
+  out.every = f.x_of_u.empty();
+  if (out.every) return out;
   const CameraIntrinsics& in = f.intrinsics;
   const Mat3 R_camera_world = f.R_world_camera.transpose();
   const double reach_base = tube.radius_m + kScreenBoundsPadding_m;
@@ -206,7 +221,11 @@ std::vector<int> TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
   int by_lo = f.blocks_y, by_hi = -1;
   for (const Piece& piece : Pieces(tube)) {
     std::array<double, 4> rect;
-    if (!ScreenBox(f, R_camera_world, PaddedBox(piece, tube.radius_m), &rect)) return all();
+    if (!ScreenBox(f, R_camera_world, PaddedBox(piece, tube.radius_m), &rect)) {
+      last.assign(blocks, -1);
+      out.every = true;
+      return out;
+    }
     const auto [u0, u1, v0, v1] = rect;
     if (!(u1 >= 0.0 && v1 >= 0.0 && u0 < in.width && v0 < in.height)) continue;
     const int bx0 = static_cast<int>(std::max(u0, 0.0)) / kBlock;
@@ -218,22 +237,73 @@ std::vector<int> TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
     const Vec3 a = piece.a - f.camera_world, b = piece.b - f.camera_world;
     const double reach = reach_base + (std::max(a.norm(), b.norm()) + tube.radius_m) * beta;
     for (int by = by0; by <= by1; ++by) {
-      std::uint8_t* row = mask.data() + static_cast<std::size_t>(by) * f.blocks_x;
+      int* row = last.data() + static_cast<std::size_t>(by) * f.blocks_x;
       for (int bx = bx0; bx <= bx1; ++bx) {
-        if (!row[bx] && BlockMayMeetPiece(f, bx, by, a, b, reach)) row[bx] = 1;
+        const bool listed =
+            row[bx] >= 0 && links[static_cast<std::size_t>(row[bx])][0] == piece.segment;
+        if (!listed && BlockMayMeetPiece(f, bx, by, a, b, reach)) {
+          links.push_back({piece.segment, row[bx]});
+          row[bx] = static_cast<int>(links.size()) - 1;
+        }
       }
     }
     by_lo = std::min(by_lo, by0);
     by_hi = std::max(by_hi, by1);
   }
-  std::vector<int> list;
   for (int by = by_lo; by <= by_hi; ++by) {
     for (int bx = 0; bx < f.blocks_x; ++bx) {
       const int b = by * f.blocks_x + bx;
-      if (mask[static_cast<std::size_t>(b)]) list.push_back(b);
+      int link = std::exchange(last[static_cast<std::size_t>(b)], -1);
+      if (link < 0) continue;
+      out.blocks.push_back(b);
+      out.first.push_back(static_cast<int>(out.segments.size()));
+      for (; link >= 0; link = links[static_cast<std::size_t>(link)][1]) {
+        out.segments.push_back(links[static_cast<std::size_t>(link)][0]);
+      }
+      std::reverse(out.segments.begin() + out.first.back(), out.segments.end());
     }
   }
-  return list;
+  out.first.push_back(static_cast<int>(out.segments.size()));
+  return out;
+}
+
+// Margins of OccluderLists: far above the rounding of a hit point (~1e-12 m) and of an angle
+// from atan2 (~1e-16 rad), and the shadow ray's start kShadowOffset_m off the surface.
+constexpr double kOccluderPadding_m = 1e-3;
+constexpr double kOccluderPadding_rad = 1e-6;
+
+// For every segment s of `tube`, the other segments whose capsules may meet a projector ray
+// (from q, the projector centre) that starts on capsule s. Ball B_s around the segment's
+// midpoint m_s with radius R_s = length / 2 + r + padding holds the capsule and the rays'
+// start points; seen from q (at distance D_s > R_s), every point of a segment from B_s to q
+// lies within the angle asin(R_s / D_s) of m_s - q and within D_s + R_s of q. So capsule j,
+// inside B_j, may meet it only if the two cones' angles overlap and B_j begins within
+// D_s + R_s (or q lies inside either ball). A straight tube's segments far apart along it
+// see no occluder: only bends and neighbouring capsules are tested.
+void OccluderLists(const TubeCapsules& tube, const Vec3& q, AloneTube* alone) {
+  const std::size_t n = tube.segments.size();
+  std::vector<Vec3> to(n);  // m_s - q
+  std::vector<double> distance(n), ball(n), half_angle(n);
+  for (std::size_t s = 0; s < n; ++s) {
+    const Capsule& c = tube.segments[s];
+    to[s] = 0.5 * (c.a + c.b) - q;
+    distance[s] = to[s].norm();
+    ball[s] = 0.5 * c.length + tube.radius_m + kOccluderPadding_m;
+    half_angle[s] = distance[s] > ball[s] ? std::asin(ball[s] / distance[s]) : 0.0;
+  }
+  alone->occluder_first.assign(1, 0);
+  alone->occluders.clear();
+  for (std::size_t s = 0; s < n; ++s) {
+    for (std::size_t j = 0; j < n; ++j) {
+      if (j == s) continue;
+      const bool inside = distance[s] <= ball[s] || distance[j] <= ball[j];
+      const double angle = std::atan2(to[s].cross(to[j]).norm(), to[s].dot(to[j]));
+      const bool may = inside || (angle <= half_angle[s] + half_angle[j] + kOccluderPadding_rad &&
+                                  distance[j] - ball[j] <= distance[s] + ball[s]);
+      if (may) alone->occluders.push_back(static_cast<int>(j));
+    }
+    alone->occluder_first.push_back(static_cast<int>(alone->occluders.size()));
+  }
 }
 
 // The part of window [u_begin, u_end) x [v_begin, v_end) whose rays may meet `tube`, as
@@ -317,60 +387,85 @@ std::vector<int> SensorSimulator::AloneCounts(const SensorSpec& sensor,
   const FrameSetup f = MakeFrameSetup(sensor, im.kernel_isa);
   std::vector<int> counts(static_cast<std::size_t>(TubeCount()), 0);
   if (counts.empty()) return counts;
-  // Each tube alone (CountTubeBlock) over the blocks its capsules may cover (TubeBlocks; a
-  // block none of whose rays meets the tube adds nothing): integer sums, so the result does
-  // not depend on the tiling, the thread count or the culling.
-  struct Work {
-    int tube, block;
-  };
-  std::vector<std::vector<int>> blocks_of(counts.size());
-  tbb::parallel_for(std::size_t{0}, counts.size(),
-                    [&](std::size_t k) { blocks_of[k] = TubeBlocks(f, *im.tube_of_geometry[k]); });
-  std::vector<Work> work;
-  for (std::size_t k = 0; k < counts.size(); ++k) {
-    for (const int b : blocks_of[k]) work.push_back({static_cast<int>(k), b});
-  }
-  blocks_of.clear();
+  // Each tube alone over the blocks its capsules may cover (TubeBlocks; a block none of whose
+  // rays meets the tube adds nothing), with the segments they may meet (AloneBlockKernel), or
+  // through its Embree scene (CountTubeBlock) where those are not known: integer sums, so the
+  // result does not depend on the tiling, the thread count or the culling.
+  std::vector<TubeBlockList> blocks_of(counts.size());
   const auto camera_terms = MakeOriginTable(f.camera_world, im.tube_of_geometry);
   const auto projector_terms = MakeOriginTable(f.projector_world, im.tube_of_geometry);
+  std::vector<AloneTube> alone(counts.size());
+  tbb::parallel_for(std::size_t{0}, counts.size(), [&](std::size_t k) {
+    blocks_of[k] = TubeBlocks(f, *im.tube_of_geometry[k]);
+    alone[k].tube = im.tube_of_geometry[k];
+    alone[k].camera_terms = camera_terms[k].data();
+    alone[k].projector_terms = projector_terms[k].data();
+    if (f.projector_shadowing) OccluderLists(*alone[k].tube, f.projector_world, &alone[k]);
+  });
+  struct Work {
+    int tube, block, index;  // index: in blocks_of[tube], -1 for every block
+  };
+  std::vector<Work> work;
+  const int all_blocks = f.blocks_x * f.blocks_y;
+  for (std::size_t k = 0; k < counts.size(); ++k) {
+    const TubeBlockList& list = blocks_of[k];
+    const int n = list.every ? all_blocks : static_cast<int>(list.blocks.size());
+    for (int i = 0; i < n; ++i) {
+      work.push_back({static_cast<int>(k), list.every ? i : list.blocks[i], list.every ? -1 : i});
+    }
+  }
+  const AloneBlockFunction count_block = AloneBlockKernel(im.kernel_isa);
+  const auto lanes = static_cast<unsigned>(kLanes);
   std::mutex counts_mutex;
   constexpr std::size_t kTaskBlocks = kTileBlocksX * kTileBlocksY;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, work.size(), kTaskBlocks),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      std::vector<int> local(counts.size(), 0);
-                      CameraPacket camera(f, camera_terms);
-                      ShadowPacket shadow(f, projector_terms);
-                      for (std::size_t w = r.begin(); w != r.end(); ++w) {
-                        const auto k = static_cast<std::size_t>(work[w].tube);
-                        const int bx = work[w].block % f.blocks_x, by = work[w].block / f.blocks_x;
-                        bool known[kLanes] = {};
-                        if (frame) {
-                          // A pixel the frame measured on tube k counts without a ray; a block of
-                          // only such pixels is not cast.
-                          const auto label = static_cast<std::uint16_t>(kLabelFirstTube + k);
-                          int measured = 0, pixels = 0;
-                          for (int lane = 0; lane < kLanes; ++lane) {
-                            const int u = bx * kBlock + lane % kBlock,
-                                      v = by * kBlock + lane / kBlock;
-                            if (u >= frame->width || v >= frame->height) continue;
-                            const std::size_t i = static_cast<std::size_t>(v) * frame->width + u;
-                            ++pixels;
-                            known[lane] = frame->labels[i] == label && frame->Measured(i);
-                            measured += known[lane] ? 1 : 0;
-                          }
-                          local[k] += measured;
-                          if (measured == pixels) continue;
-                        }
-                        // Tube k is geometry 0 of its scene: its origin terms are the table's first
-                        // row.
-                        camera.context.origin_terms = camera_terms.data() + k;
-                        shadow.context.origin_terms = projector_terms.data() + k;
-                        CountTubeBlock(im.tube_scenes[k], *im.tube_of_geometry[k], f, bx, by, known,
-                                       &camera, &shadow, &local[k]);
-                      }
-                      std::lock_guard<std::mutex> lock(counts_mutex);
-                      for (std::size_t k = 0; k < counts.size(); ++k) counts[k] += local[k];
-                    });
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, work.size(), kTaskBlocks),
+      [&](const tbb::blocked_range<std::size_t>& r) {
+        std::vector<int> local(counts.size(), 0);
+        CameraPacket camera(f, camera_terms);
+        ShadowPacket shadow(f, projector_terms);
+        for (std::size_t w = r.begin(); w != r.end(); ++w) {
+          const auto k = static_cast<std::size_t>(work[w].tube);
+          const int bx = work[w].block % f.blocks_x, by = work[w].block / f.blocks_x;
+          bool known[kLanes] = {};
+          if (frame) {
+            // A pixel the frame measured on tube k counts without a ray; a block of only such
+            // pixels is not cast.
+            const auto label = static_cast<std::uint16_t>(kLabelFirstTube + k);
+            int measured = 0, pixels = 0;
+            for (int lane = 0; lane < kLanes; ++lane) {
+              const int u = bx * kBlock + lane % kBlock, v = by * kBlock + lane / kBlock;
+              if (u >= frame->width || v >= frame->height) continue;
+              const std::size_t i = static_cast<std::size_t>(v) * frame->width + u;
+              ++pixels;
+              known[lane] = frame->labels[i] == label && frame->Measured(i);
+              measured += known[lane] ? 1 : 0;
+            }
+            local[k] += measured;
+            if (measured == pixels) continue;
+          }
+          if (work[w].index >= 0) {
+            camera.Aim(f, bx, by, nullptr);
+            for (int lane = 0; lane < kLanes; ++lane) {
+              if (known[lane]) camera.valid[lane] = 0;
+            }
+            const TubeBlockList& list = blocks_of[k];
+            const auto i = static_cast<std::size_t>(work[w].index);
+            const AloneRays rays{camera.context.dir_x, camera.context.dir_y, camera.context.dir_z,
+                                 camera.valid, lanes};
+            local[k] += count_block(alone[k], f, rays, list.segments.data() + list.first[i],
+                                    list.first[i + 1] - list.first[i], &shadow);
+            continue;
+          }
+          // Tube k is geometry 0 of its scene: its origin terms are the table's row k.
+          camera.context.origin_terms = camera_terms.data() + k;
+          shadow.context.origin_terms = projector_terms.data() + k;
+          CountTubeBlock(im.tube_scenes[k], *im.tube_of_geometry[k], f, bx, by, known, &camera,
+                         &shadow, &local[k]);
+        }
+        std::lock_guard<std::mutex> lock(counts_mutex);
+        for (std::size_t k = 0; k < counts.size(); ++k) counts[k] += local[k];
+      });
   return counts;
 }
 

@@ -1,0 +1,220 @@
+#pragma once
+// One tube alone over one 4 x 4 pixel block without Embree: the visibility pass knows which of
+// the tube's capsules the block's camera rays may meet (TubeBlocks in visibility.cpp) and
+// which capsules may block the projector ray from a point of each capsule (OccluderLists), so
+// it computes the first entry and the projector test itself, with the kernels of the Embree
+// callbacks (capsule_kernels.h) and the frame's shading. Embree only ever culls capsules that
+// no ray meets (padded boxes), so over a superset of the capsules a ray meets the nearest entry
+// (ties to the lower segment) and the blocked projector rays are Embree's, bit for bit.
+// Instantiated per instruction set in isa_dispatch.cpp.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "sensor/capsule_kernels.h"
+#include "sensor/capsules.h"
+#include "sensor/frame.h"
+#include "sensor/packets.h"
+#include "sensor/shading.h"
+
+namespace tangle::sensor_internal {
+
+// A tube alone as the block counts read it, made once per pass.
+struct AloneTube {
+  const TubeCapsules* tube = nullptr;
+  const CapsuleOriginTerms* camera_terms = nullptr;     // per segment, for the camera centre
+  const CapsuleOriginTerms* projector_terms = nullptr;  // per segment, for the projector centre
+  // The segments whose capsules may block the projector ray from a point on segment s (never s
+  // itself): occluders[occluder_first[s] .. occluder_first[s + 1]).
+  std::vector<int> occluder_first, occluders;
+};
+
+// The camera rays of one block: world directions (CameraPacket's, lane i = ray i) and which
+// lanes are counted (-1) or not (0: outside the image, or counted from the frame).
+struct AloneRays {
+  const double* dx;
+  const double* dy;
+  const double* dz;
+  const int* active;
+  // kLanes, passed at run time: with a trip count known when compiled, GCC 12 unrolls the
+  // kernels' lane loops into branches instead of vectorizing them.
+  unsigned lanes;
+};
+
+// The pixels of the block at which the tube alone is measured: the first entry among
+// `candidates` (segment indices in increasing order, a superset of the segments any active ray
+// meets), shaded, and with projector shadowing its projector ray tested against the occluders
+// of the segment it starts on. `shadow` is scratch (its SetAll aims the projector rays).
+using AloneBlockFunction = int (*)(const AloneTube& alone, const FrameSetup& f,
+                                   const AloneRays& rays, const int* candidates, int n_candidates,
+                                   ShadowPacket* shadow);
+
+// The chosen kernel for the capsule kernels' instruction set (CapsuleKernels::isa).
+AloneBlockFunction AloneBlockKernel(const char* isa);
+
+// The nearest entry of every active lane among the candidates: best[i] (+inf: none) and its
+// segment[i] (-1: none).
+inline __attribute__((always_inline)) void NearestEntries(const AloneTube& alone,
+                                                          const AloneRays& rays,
+                                                          const int* candidates, int n_candidates,
+                                                          double* best, std::int64_t* segment) {
+  const TubeCapsules& tube = *alone.tube;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  constexpr double kFar = 1e30;  // stands for +inf, as in CapsuleIntersectBody
+  for (int i = 0; i < kLanes; ++i) best[i] = kInf, segment[i] = -1;
+  const int* active = rays.active;
+  const unsigned n = rays.lanes;
+  CylinderTerms ct;
+  alignas(64) double t[kLanes];
+  for (int k = 0; k < n_candidates; ++k) {
+    const int s = candidates[k];
+    const Capsule& c = tube.segments[static_cast<std::size_t>(s)];
+    const CapsuleOriginTerms& ot = alone.camera_terms[s];
+    ct.Compute(rays.dx, rays.dy, rays.dz, n, c, ot);
+    if (!MayMeetCapsule(
+            ct, n, c, ot, tube.radius_m, [active](unsigned i) { return active[i] == -1; },
+            [best](unsigned i) { return best[i] < kFar ? best[i] * (1.0 + 1e-9) : kFar; })) {
+      continue;
+    }
+    CapsuleEntries(ct, n, c, ot, t);
+    // Candidates come in increasing order, so a tie keeps the lower segment, as CommitNearest.
+    for (int i = 0; i < kLanes; ++i) {
+      const bool take = (active[i] == -1) & (t[i] < best[i]);
+      best[i] = take ? t[i] : best[i];
+      segment[i] = take ? s : segment[i];
+    }
+  }
+}
+
+// The squared distance from point p to segment [a, b].
+TANGLE_ALWAYS_INLINE double PointSegmentDistance2(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 e = b - a;
+  const double ee = e.squaredNorm();
+  const double s = ee > 0.0 ? std::clamp((p - a).dot(e) / ee, 0.0, 1.0) : 0.0;
+  return (a + s * e - p).squaredNorm();
+}
+
+// A lower bound, up to rounding, of the squared distance between segments [p0, p1] and
+// [q0, q1]: the smallest of the four end-to-segment distances and, when the segments are not
+// parallel and the lines' closest points lie inside both, the distance between those (with
+// parallel or nearly parallel segments an end attains the minimum, so the pair of points
+// computed from a small determinant is never the only candidate).
+TANGLE_ALWAYS_INLINE double SegmentSegmentDistance2(const Vec3& p0, const Vec3& p1, const Vec3& q0,
+                                      const Vec3& q1) {
+  double best = std::min(std::min(PointSegmentDistance2(p0, q0, q1), PointSegmentDistance2(p1, q0, q1)),
+                         std::min(PointSegmentDistance2(q0, p0, p1), PointSegmentDistance2(q1, p0, p1)));
+  const Vec3 u = p1 - p0, v = q1 - q0, w = p0 - q0;
+  const double a = u.squaredNorm(), b = u.dot(v), c = v.squaredNorm();
+  const double d = u.dot(w), e = v.dot(w);
+  const double det = a * c - b * b;
+  if (det > 1e-12 * a * c) {
+    const double s = (b * e - c * d) / det, t = (a * e - b * d) / det;
+    if (s > 0.0 && s < 1.0 && t > 0.0 && t < 1.0) {
+      best = std::min(best, (w + s * u - t * v).squaredNorm());
+    }
+  }
+  return best;
+}
+
+// Padding of the block-level occluder test: far above the rounding of the distance above
+// (~1e-15 m) for segments not within 1e-6 rad of parallel (then an end decides).
+constexpr double kBlockOccluderPadding_m = 1e-5;
+
+// Which lit lanes' projector rays (aimed in shadow.context, starting on segment[i]) meet an
+// occluder of their segment: into occluded[i] (0 or 1).
+inline __attribute__((always_inline)) void BlockedProjectorRays(const AloneTube& alone,
+                                                                const ShadowPacket& shadow,
+                                                                const std::int32_t* lit,
+                                                                const std::int64_t* segment,
+                                                                unsigned n,
+                                                                std::int64_t* occluded) {
+  const TubeCapsules& tube = *alone.tube;
+  const TubeContext& context = shadow.context;
+  bool done[kLanes];
+  for (int i = 0; i < kLanes; ++i) occluded[i] = 0, done[i] = lit[i] == 0;
+  CylinderTerms ct;
+  alignas(64) std::int64_t tested[kLanes], meets[kLanes];
+  for (int lane = 0; lane < kLanes; ++lane) {
+    if (done[lane]) continue;
+    // Every lit lane starting on the same segment at once.
+    const std::int64_t s = segment[lane];
+    for (int i = 0; i < kLanes; ++i) {
+      tested[i] = (lit[i] != 0) & (segment[i] == s);
+      done[i] = done[i] || tested[i] != 0;
+    }
+    // The lanes' rays run from the projector centre q to q + dir[i], so each lies within
+    // spread = max |dir[i] - dir[lane]| of the ray to q + dir[lane]: a capsule farther than its
+    // radius plus that from it blocks none of them.
+    const Vec3 d0(context.dir_x[lane], context.dir_y[lane], context.dir_z[lane]);
+    double spread2 = 0.0;
+    for (int i = 0; i < kLanes; ++i) {
+      if (tested[i] == 0) continue;
+      const Vec3 di(context.dir_x[i], context.dir_y[i], context.dir_z[i]);
+      spread2 = std::max(spread2, (di - d0).squaredNorm());
+    }
+    const double reach = tube.radius_m + std::sqrt(spread2) + kBlockOccluderPadding_m;
+    const Vec3 q = context.origin, start = context.origin + d0;
+    const int end = alone.occluder_first[static_cast<std::size_t>(s) + 1];
+    for (int k = alone.occluder_first[static_cast<std::size_t>(s)]; k < end; ++k) {
+      const int j = alone.occluders[static_cast<std::size_t>(k)];
+      const Capsule& c = tube.segments[static_cast<std::size_t>(j)];
+      if (SegmentSegmentDistance2(q, start, c.a, c.b) > reach * reach) continue;
+      const CapsuleOriginTerms& ot = alone.projector_terms[j];
+      ct.Compute(context.dir_x, context.dir_y, context.dir_z, n, c, ot);
+      if (!MayMeetCapsule(
+              ct, n, c, ot, tube.radius_m,
+              [&](unsigned i) { return (tested[i] != 0) & (occluded[i] == 0); },
+              [](unsigned) { return kShadowRayEnd; })) {
+        continue;
+      }
+      SegmentsMeetCapsule(ct, n, c, ot, meets);
+      for (unsigned i = 0; i < n; ++i) occluded[i] |= tested[i] & meets[i];
+    }
+  }
+}
+
+inline __attribute__((always_inline)) int AloneBlockBody(const AloneTube& alone,
+                                                         const FrameSetup& f,
+                                                         const AloneRays& rays,
+                                                         const int* candidates, int n_candidates,
+                                                         ShadowPacket* shadow) {
+  alignas(64) double best[kLanes];
+  alignas(64) std::int64_t segment[kLanes];
+  NearestEntries(alone, rays, candidates, n_candidates, best, segment);
+  bool any = false;
+  for (int i = 0; i < kLanes; ++i) any |= segment[i] >= 0;
+  if (!any) return 0;
+  // Shaded as CountTubeBlock and the frame shade: the normal of the capsule at the hit point.
+  ShadedLanes s;
+  for (int i = 0; i < kLanes; ++i) {
+    const Vec3 d(rays.dx[i], rays.dy[i], rays.dz[i]);
+    if (segment[i] < 0) {  // shaded like the others, the result unused
+      s.Set(i, d, 1.0, Vec3::UnitZ());
+      continue;
+    }
+    const Capsule& c = alone.tube->segments[static_cast<std::size_t>(segment[i])];
+    s.Set(i, d, best[i], CapsuleNormal(c, f.camera_world + best[i] * d));
+  }
+  s.Shade(f, kLanes);
+  alignas(64) std::int32_t lit[kLanes];
+  alignas(64) unsigned start_geometry[kLanes], start_segment[kLanes];
+  std::int32_t lit_count = 0;
+  for (int i = 0; i < kLanes; ++i) {
+    const bool hit = segment[i] >= 0;
+    lit[i] = hit && s.state[i] == kLit;
+    lit_count += lit[i];
+    start_geometry[i] = hit ? 0u : RTC_INVALID_GEOMETRY_ID;
+    start_segment[i] = hit ? static_cast<unsigned>(segment[i]) : RTC_INVALID_GEOMETRY_ID;
+  }
+  if (!f.projector_shadowing || lit_count == 0) return lit_count;
+  shadow->SetAll(f, s, lit, start_geometry, start_segment);
+  alignas(64) std::int64_t occluded[kLanes];
+  BlockedProjectorRays(alone, *shadow, lit, segment, rays.lanes, occluded);
+  int count = 0;
+  for (int i = 0; i < kLanes; ++i) count += lit[i] != 0 && occluded[i] == 0 ? 1 : 0;
+  return count;
+}
+
+}  // namespace tangle::sensor_internal
