@@ -88,48 +88,36 @@ inline __attribute__((always_inline)) void NearestEntries(const AloneTube& alone
   }
 }
 
-// The squared distance from point p to segment [a, b].
-TANGLE_ALWAYS_INLINE double PointSegmentDistance2(const Vec3& p, const Vec3& a, const Vec3& b) {
+// The squared distance from the origin to segment [a, b].
+TANGLE_ALWAYS_INLINE double OriginSegmentDistance2(const Vec3& a, const Vec3& b) {
   const Vec3 e = b - a;
   const double ee = e.squaredNorm();
-  const double s = ee > 0.0 ? std::clamp((p - a).dot(e) / ee, 0.0, 1.0) : 0.0;
-  return (a + s * e - p).squaredNorm();
+  const double s = ee > 0.0 ? std::clamp(-a.dot(e) / ee, 0.0, 1.0) : 0.0;
+  return (a + s * e).squaredNorm();
 }
 
-// A lower bound, up to rounding, of the squared distance between segments [p0, p1] and
-// [q0, q1]: the smallest of the four end-to-segment distances and, when the segments are not
-// parallel and the lines' closest points lie inside both, the distance between those (with
-// parallel or nearly parallel segments an end attains the minimum, so the pair of points
-// computed from a small determinant is never the only candidate).
-TANGLE_ALWAYS_INLINE double SegmentSegmentDistance2(const Vec3& p0, const Vec3& p1, const Vec3& q0,
-                                      const Vec3& q1) {
-  double best = std::min(std::min(PointSegmentDistance2(p0, q0, q1), PointSegmentDistance2(p1, q0, q1)),
-                         std::min(PointSegmentDistance2(q0, p0, p1), PointSegmentDistance2(q1, p0, p1)));
-  const Vec3 u = p1 - p0, v = q1 - q0, w = p0 - q0;
-  const double a = u.squaredNorm(), b = u.dot(v), c = v.squaredNorm();
-  const double d = u.dot(w), e = v.dot(w);
-  const double det = a * c - b * b;
-  if (det > 1e-12 * a * c) {
-    const double s = (b * e - c * d) / det, t = (a * e - b * d) / det;
-    if (s > 0.0 && s < 1.0 && t > 0.0 && t < 1.0) {
-      best = std::min(best, (w + s * u - t * v).squaredNorm());
-    }
-  }
-  return best;
+// Whether the capsule of radius r around [a, b] may lie within `spread` of the segment from
+// `start` to the projector centre, u the unit direction of that segment: some point of the
+// axis within r + spread of the line through it (the distance from the origin to the axis
+// projected across u), and not wholly behind `start` (some axis point at t = (x - start) . u
+// >= -(r + spread)). `reach`: r + spread + padding.
+TANGLE_ALWAYS_INLINE bool MayBlockNear(const Vec3& start, const Vec3& u, const Vec3& a,
+                                       const Vec3& b, double reach) {
+  const Vec3 ea = a - start, eb = b - start;
+  const double ta = ea.dot(u), tb = eb.dot(u);
+  if (std::max(ta, tb) < -reach) return false;
+  return OriginSegmentDistance2(ea - ta * u, eb - tb * u) <= reach * reach;
 }
 
-// Padding of the block-level occluder test: far above the rounding of the distance above
-// (~1e-15 m) for segments not within 1e-6 rad of parallel (then an end decides).
+// Padding of the block-level occluder test, far above the rounding of the projection
+// (~1e-16 m at 1 m).
 constexpr double kBlockOccluderPadding_m = 1e-5;
 
 // Which lit lanes' projector rays (aimed in shadow.context, starting on segment[i]) meet an
 // occluder of their segment: into occluded[i] (0 or 1).
-inline __attribute__((always_inline)) void BlockedProjectorRays(const AloneTube& alone,
-                                                                const ShadowPacket& shadow,
-                                                                const std::int32_t* lit,
-                                                                const std::int64_t* segment,
-                                                                unsigned n,
-                                                                std::int64_t* occluded) {
+inline __attribute__((always_inline)) void BlockedProjectorRays(
+    const AloneTube& alone, const ShadowPacket& shadow, const std::int32_t* lit,
+    const std::int64_t* segment, unsigned n, std::int64_t* occluded) {
   const TubeCapsules& tube = *alone.tube;
   const TubeContext& context = shadow.context;
   bool done[kLanes];
@@ -155,12 +143,12 @@ inline __attribute__((always_inline)) void BlockedProjectorRays(const AloneTube&
       spread2 = std::max(spread2, (di - d0).squaredNorm());
     }
     const double reach = tube.radius_m + std::sqrt(spread2) + kBlockOccluderPadding_m;
-    const Vec3 q = context.origin, start = context.origin + d0;
+    const Vec3 start = context.origin + d0, u = -d0.normalized();
     const int end = alone.occluder_first[static_cast<std::size_t>(s) + 1];
     for (int k = alone.occluder_first[static_cast<std::size_t>(s)]; k < end; ++k) {
       const int j = alone.occluders[static_cast<std::size_t>(k)];
       const Capsule& c = tube.segments[static_cast<std::size_t>(j)];
-      if (SegmentSegmentDistance2(q, start, c.a, c.b) > reach * reach) continue;
+      if (!MayBlockNear(start, u, c.a, c.b, reach)) continue;
       const CapsuleOriginTerms& ot = alone.projector_terms[j];
       ct.Compute(context.dir_x, context.dir_y, context.dir_z, n, c, ot);
       if (!MayMeetCapsule(
@@ -176,8 +164,7 @@ inline __attribute__((always_inline)) void BlockedProjectorRays(const AloneTube&
 }
 
 inline __attribute__((always_inline)) int AloneBlockBody(const AloneTube& alone,
-                                                         const FrameSetup& f,
-                                                         const AloneRays& rays,
+                                                         const FrameSetup& f, const AloneRays& rays,
                                                          const int* candidates, int n_candidates,
                                                          ShadowPacket* shadow) {
   alignas(64) double best[kLanes];

@@ -359,6 +359,158 @@ void SetVisibleSections(const Capture& capture, GroundTruth* truth) {
   }
 }
 
+// What the counts of one pass share.
+struct AlonePass {
+  const FrameSetup& f;
+  const char* kernel_isa;
+  const std::vector<RTCScene>& tube_scenes;  // tube k alone, as geometry 0
+  const std::vector<const TubeCapsules*>& tubes;
+  std::vector<std::vector<CapsuleOriginTerms>> camera_terms, projector_terms;
+  std::vector<TubeBlockList> blocks_of;
+  std::vector<AloneTube> alone;
+};
+
+// Which lanes of block (bx, by) the frame measured on each label: label[lane] (kLabelNothing
+// where not measured or outside the image), and how many lanes lie inside the image.
+int FrameLabels(const Capture& frame, int bx, int by, std::uint16_t* label) {
+  int pixels = 0;
+  for (int lane = 0; lane < kLanes; ++lane) {
+    const int u = bx * kBlock + lane % kBlock, v = by * kBlock + lane / kBlock;
+    label[lane] = kLabelNothing;
+    if (u >= frame.width || v >= frame.height) continue;
+    const std::size_t i = static_cast<std::size_t>(v) * frame.width + u;
+    ++pixels;
+    if (frame.Measured(i)) label[lane] = frame.labels[i];
+  }
+  return pixels;
+}
+
+// The counts of the tubes whose blocks come with their segments, block by block: a block's
+// rays are aimed once for all its tubes, and its frame labels read once. A pixel the frame
+// measured on tube k counts for k without a ray; a block of only such pixels is not cast.
+std::vector<int> CountByLists(const AlonePass& pass, const Capture* frame) {
+  const FrameSetup& f = pass.f;
+  const std::size_t tubes = pass.blocks_of.size();
+  // The (tube, list index) entries of every block, block by block (a counting sort).
+  const auto blocks = static_cast<std::size_t>(f.blocks_x) * f.blocks_y;
+  std::vector<int> first(blocks + 1, 0);
+  for (const TubeBlockList& list : pass.blocks_of) {
+    for (const int b : list.blocks) ++first[static_cast<std::size_t>(b) + 1];
+  }
+  std::vector<int> cast_blocks;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    if (first[b + 1] > 0) cast_blocks.push_back(static_cast<int>(b));
+    first[b + 1] += first[b];
+  }
+  std::vector<std::array<int, 2>> entries(static_cast<std::size_t>(first[blocks]));
+  {
+    std::vector<int> next(first.begin(), first.end() - 1);
+    for (std::size_t k = 0; k < tubes; ++k) {
+      const std::vector<int>& list = pass.blocks_of[k].blocks;
+      for (std::size_t i = 0; i < list.size(); ++i) {
+        entries[static_cast<std::size_t>(next[static_cast<std::size_t>(list[i])]++)] = {
+            static_cast<int>(k), static_cast<int>(i)};
+      }
+    }
+  }
+  const AloneBlockFunction count_block = AloneBlockKernel(pass.kernel_isa);
+  const auto lanes = static_cast<unsigned>(kLanes);
+  std::vector<int> counts(tubes, 0);
+  std::mutex counts_mutex;
+  constexpr std::size_t kTaskBlocks = kTileBlocksX * kTileBlocksY;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cast_blocks.size(), kTaskBlocks),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      std::vector<int> local(tubes, 0);
+                      CameraPacket camera(f, pass.camera_terms);
+                      ShadowPacket shadow(f, pass.projector_terms);
+                      alignas(64) int active[kLanes];
+                      for (std::size_t w = r.begin(); w != r.end(); ++w) {
+                        const auto b = static_cast<std::size_t>(cast_blocks[w]);
+                        const int bx = static_cast<int>(b) % f.blocks_x,
+                                  by = static_cast<int>(b) / f.blocks_x;
+                        std::uint16_t label[kLanes];
+                        const int pixels = frame ? FrameLabels(*frame, bx, by, label) : 0;
+                        bool aimed = false;
+                        for (int e = first[b]; e < first[b + 1]; ++e) {
+                          const auto [k, i] = entries[static_cast<std::size_t>(e)];
+                          int measured = 0;
+                          bool known[kLanes] = {};
+                          if (frame) {
+                            const auto own = static_cast<std::uint16_t>(kLabelFirstTube + k);
+                            for (int lane = 0; lane < kLanes; ++lane) {
+                              known[lane] = label[lane] == own;
+                              measured += known[lane] ? 1 : 0;
+                            }
+                            local[static_cast<std::size_t>(k)] += measured;
+                            if (measured == pixels) continue;
+                          }
+                          if (!aimed) camera.Aim(f, bx, by, nullptr), aimed = true;
+                          for (int lane = 0; lane < kLanes; ++lane)
+                            active[lane] = known[lane] ? 0 : camera.valid[lane];
+                          const TubeBlockList& list = pass.blocks_of[static_cast<std::size_t>(k)];
+                          const auto at = static_cast<std::size_t>(i);
+                          const AloneRays rays{camera.context.dir_x, camera.context.dir_y,
+                                               camera.context.dir_z, active, lanes};
+                          local[static_cast<std::size_t>(k)] +=
+                              count_block(pass.alone[static_cast<std::size_t>(k)], f, rays,
+                                          list.segments.data() + list.first[at],
+                                          list.first[at + 1] - list.first[at], &shadow);
+                        }
+                      }
+                      std::lock_guard<std::mutex> lock(counts_mutex);
+                      for (std::size_t k = 0; k < tubes; ++k) counts[k] += local[k];
+                    });
+  return counts;
+}
+
+// The counts of the tubes whose segments per block are not known (TubeBlockList::every): every
+// block of the image through the tube's own Embree scene.
+std::vector<int> CountThroughEmbree(const AlonePass& pass, const Capture* frame) {
+  const FrameSetup& f = pass.f;
+  const std::size_t tubes = pass.blocks_of.size();
+  std::vector<int> counts(tubes, 0);
+  std::vector<int> every;
+  for (std::size_t k = 0; k < tubes; ++k) {
+    if (pass.blocks_of[k].every) every.push_back(static_cast<int>(k));
+  }
+  if (every.empty()) return counts;
+  const std::size_t blocks = static_cast<std::size_t>(f.blocks_x) * f.blocks_y;
+  std::mutex counts_mutex;
+  constexpr std::size_t kTaskBlocks = kTileBlocksX * kTileBlocksY;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, every.size() * blocks, kTaskBlocks),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      std::vector<int> local(tubes, 0);
+                      CameraPacket camera(f, pass.camera_terms);
+                      ShadowPacket shadow(f, pass.projector_terms);
+                      for (std::size_t w = r.begin(); w != r.end(); ++w) {
+                        const auto k = static_cast<std::size_t>(every[w / blocks]);
+                        const int b = static_cast<int>(w % blocks);
+                        const int bx = b % f.blocks_x, by = b / f.blocks_x;
+                        bool known[kLanes] = {};
+                        if (frame) {
+                          std::uint16_t label[kLanes];
+                          const int pixels = FrameLabels(*frame, bx, by, label);
+                          int measured = 0;
+                          for (int lane = 0; lane < kLanes; ++lane) {
+                            known[lane] = label[lane] == kLabelFirstTube + k;
+                            measured += known[lane] ? 1 : 0;
+                          }
+                          local[k] += measured;
+                          if (measured == pixels) continue;
+                        }
+                        // Tube k is geometry 0 of its scene: its origin terms are the table's row
+                        // k.
+                        camera.context.origin_terms = pass.camera_terms.data() + k;
+                        shadow.context.origin_terms = pass.projector_terms.data() + k;
+                        CountTubeBlock(pass.tube_scenes[k], *pass.tubes[k], f, bx, by, known,
+                                       &camera, &shadow, &local[k]);
+                      }
+                      std::lock_guard<std::mutex> lock(counts_mutex);
+                      for (std::size_t k = 0; k < tubes; ++k) counts[k] += local[k];
+                    });
+  return counts;
+}
+
 }  // namespace
 
 std::vector<int> SensorSimulator::UnoccludedPixelCounts(const SensorSpec& sensor) const {
@@ -391,81 +543,25 @@ std::vector<int> SensorSimulator::AloneCounts(const SensorSpec& sensor,
   // rays meets the tube adds nothing), with the segments they may meet (AloneBlockKernel), or
   // through its Embree scene (CountTubeBlock) where those are not known: integer sums, so the
   // result does not depend on the tiling, the thread count or the culling.
-  std::vector<TubeBlockList> blocks_of(counts.size());
-  const auto camera_terms = MakeOriginTable(f.camera_world, im.tube_of_geometry);
-  const auto projector_terms = MakeOriginTable(f.projector_world, im.tube_of_geometry);
-  std::vector<AloneTube> alone(counts.size());
+  AlonePass pass{f,
+                 im.kernel_isa,
+                 im.tube_scenes,
+                 im.tube_of_geometry,
+                 MakeOriginTable(f.camera_world, im.tube_of_geometry),
+                 MakeOriginTable(f.projector_world, im.tube_of_geometry)};
+  pass.blocks_of.resize(counts.size());
+  pass.alone.resize(counts.size());
   tbb::parallel_for(std::size_t{0}, counts.size(), [&](std::size_t k) {
-    blocks_of[k] = TubeBlocks(f, *im.tube_of_geometry[k]);
-    alone[k].tube = im.tube_of_geometry[k];
-    alone[k].camera_terms = camera_terms[k].data();
-    alone[k].projector_terms = projector_terms[k].data();
-    if (f.projector_shadowing) OccluderLists(*alone[k].tube, f.projector_world, &alone[k]);
+    pass.blocks_of[k] = TubeBlocks(f, *im.tube_of_geometry[k]);
+    AloneTube& a = pass.alone[k];
+    a.tube = im.tube_of_geometry[k];
+    a.camera_terms = pass.camera_terms[k].data();
+    a.projector_terms = pass.projector_terms[k].data();
+    if (f.projector_shadowing) OccluderLists(*a.tube, f.projector_world, &a);
   });
-  struct Work {
-    int tube, block, index;  // index: in blocks_of[tube], -1 for every block
-  };
-  std::vector<Work> work;
-  const int all_blocks = f.blocks_x * f.blocks_y;
-  for (std::size_t k = 0; k < counts.size(); ++k) {
-    const TubeBlockList& list = blocks_of[k];
-    const int n = list.every ? all_blocks : static_cast<int>(list.blocks.size());
-    for (int i = 0; i < n; ++i) {
-      work.push_back({static_cast<int>(k), list.every ? i : list.blocks[i], list.every ? -1 : i});
-    }
-  }
-  const AloneBlockFunction count_block = AloneBlockKernel(im.kernel_isa);
-  const auto lanes = static_cast<unsigned>(kLanes);
-  std::mutex counts_mutex;
-  constexpr std::size_t kTaskBlocks = kTileBlocksX * kTileBlocksY;
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, work.size(), kTaskBlocks),
-      [&](const tbb::blocked_range<std::size_t>& r) {
-        std::vector<int> local(counts.size(), 0);
-        CameraPacket camera(f, camera_terms);
-        ShadowPacket shadow(f, projector_terms);
-        for (std::size_t w = r.begin(); w != r.end(); ++w) {
-          const auto k = static_cast<std::size_t>(work[w].tube);
-          const int bx = work[w].block % f.blocks_x, by = work[w].block / f.blocks_x;
-          bool known[kLanes] = {};
-          if (frame) {
-            // A pixel the frame measured on tube k counts without a ray; a block of only such
-            // pixels is not cast.
-            const auto label = static_cast<std::uint16_t>(kLabelFirstTube + k);
-            int measured = 0, pixels = 0;
-            for (int lane = 0; lane < kLanes; ++lane) {
-              const int u = bx * kBlock + lane % kBlock, v = by * kBlock + lane / kBlock;
-              if (u >= frame->width || v >= frame->height) continue;
-              const std::size_t i = static_cast<std::size_t>(v) * frame->width + u;
-              ++pixels;
-              known[lane] = frame->labels[i] == label && frame->Measured(i);
-              measured += known[lane] ? 1 : 0;
-            }
-            local[k] += measured;
-            if (measured == pixels) continue;
-          }
-          if (work[w].index >= 0) {
-            camera.Aim(f, bx, by, nullptr);
-            for (int lane = 0; lane < kLanes; ++lane) {
-              if (known[lane]) camera.valid[lane] = 0;
-            }
-            const TubeBlockList& list = blocks_of[k];
-            const auto i = static_cast<std::size_t>(work[w].index);
-            const AloneRays rays{camera.context.dir_x, camera.context.dir_y, camera.context.dir_z,
-                                 camera.valid, lanes};
-            local[k] += count_block(alone[k], f, rays, list.segments.data() + list.first[i],
-                                    list.first[i + 1] - list.first[i], &shadow);
-            continue;
-          }
-          // Tube k is geometry 0 of its scene: its origin terms are the table's row k.
-          camera.context.origin_terms = camera_terms.data() + k;
-          shadow.context.origin_terms = projector_terms.data() + k;
-          CountTubeBlock(im.tube_scenes[k], *im.tube_of_geometry[k], f, bx, by, known, &camera,
-                         &shadow, &local[k]);
-        }
-        std::lock_guard<std::mutex> lock(counts_mutex);
-        for (std::size_t k = 0; k < counts.size(); ++k) counts[k] += local[k];
-      });
+  const std::vector<int> by_list = CountByLists(pass, frame);
+  const std::vector<int> by_embree = CountThroughEmbree(pass, frame);
+  for (std::size_t k = 0; k < counts.size(); ++k) counts[k] = by_list[k] + by_embree[k];
   return counts;
 }
 
