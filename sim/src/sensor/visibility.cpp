@@ -153,42 +153,45 @@ bool ScreenBox(const FrameSetup& f, const Mat3& R_camera_world, const std::array
   return true;
 }
 
-// The squared distance between the line {t d} (through the origin) and segment [a, b]: the
-// smallest of the distance at both ends and at the clamped minimiser of the quadratic, so that
-// rounding of the minimiser (a, b nearly along d) can only make it larger by a rounding error.
-double LineSegmentDistance2(const Vec3& d, const Vec3& a, const Vec3& b) {
-  const Vec3 e = b - a;
-  const double dd = d.squaredNorm();
-  auto at = [&](double s) {
-    const Vec3 q = a + s * e;
-    const double qd = q.dot(d);
-    return q.squaredNorm() - qd * qd / dd;
-  };
-  const double de = d.dot(e);
-  const double den = e.squaredNorm() - de * de / dd;  // >= 0: the quadratic's curvature
-  double best = std::min(at(0.0), at(1.0));
-  if (den > 0.0)
-    best = std::min(best, at(std::clamp((de * d.dot(a) / dd - e.dot(a)) / den, 0.0, 1.0)));
-  return best;
-}
+// Whether some camera ray of a block may meet the capsule of radius r around a piece of its
+// axis. A lane's ray makes an angle of at most beta with the ray through the block's centre
+// (the pixel centres lie within 1.5 px of it on both axes, and an angle seen from the camera
+// is at most the distance it spans on the image plane z = 1); a hit point x of that ray,
+// |x - camera| <= rho (the farthest point of the capsule), lies within rho beta of the centre
+// ray and within r of the axis, so the centre ray passes within reach = r + rho beta of the
+// axis, plus kScreenBoundsPadding_m for rounding (~1e-12 m) and a camera rotation that is
+// orthonormal only to 1e-6 (the test runs in the camera frame).
+// The squared distance between the centre ray's line {t d}, d = (x, y, 1), and the piece
+// [A, A + E] (camera frame, from the camera centre) is, times |d|^2, the smallest over the
+// piece's ends and the clamped minimiser s of the quadratic
+// |d|^2 |A + s E|^2 - (d . (A + s E))^2: no division but the minimiser's.
+struct PieceTest {
+  Vec3 A, E;
+  double AA, BB, EA, EE, reach2;
 
-// Whether some camera ray of block (bx, by) may meet the capsule of radius r around piece p
-// (world frame). A lane's ray makes an angle of at most beta with the ray through the block's
-// centre (the pixel centres lie within 1.5 px of it on both axes, and an angle seen from the
-// camera is at most the distance it spans on the image plane z = 1); a hit point x of that
-// ray, |x - camera| <= rho (the farthest point of the capsule), lies within rho beta of the
-// centre ray and within r of the axis, so the centre ray passes within r + rho beta of the
-// axis. kScreenBoundsPadding_m is added for rounding (~1e-12 m) and a camera rotation that is
-// orthonormal only to 1e-6.
-// `a_rel`, `b_rel`: the piece's ends relative to the camera centre; `reach`: r + rho beta +
-// the padding.
-bool BlockMayMeetPiece(const FrameSetup& f, int bx, int by, const Vec3& a_rel, const Vec3& b_rel,
-                       double reach) {
-  const CameraIntrinsics& in = f.intrinsics;
-  const double uc = bx * kBlock + 0.5 * (kBlock - 1), vc = by * kBlock + 0.5 * (kBlock - 1);
-  const Vec3 d = f.R_world_camera * Vec3((uc - in.cx) / in.fx, (vc - in.cy) / in.fy, 1.0);
-  return LineSegmentDistance2(d, a_rel, b_rel) <= reach * reach;
-}
+  PieceTest(const Vec3& a_camera, const Vec3& b_camera, double reach)
+      : A(a_camera),
+        E(b_camera - a_camera),
+        AA(a_camera.squaredNorm()),
+        BB(b_camera.squaredNorm()),
+        EA(E.dot(a_camera)),
+        EE(E.squaredNorm()),
+        reach2(reach * reach) {}
+
+  bool MayMeet(double x, double y) const {
+    const double dd = x * x + y * y + 1.0;
+    const double dA = A.x() * x + A.y() * y + A.z(), dE = E.x() * x + E.y() * y + E.z();
+    const double dB = dA + dE;
+    double best = std::min(AA * dd - dA * dA, BB * dd - dB * dB);
+    const double den = EE * dd - dE * dE;  // >= 0: the quadratic's curvature
+    if (den > 0.0) {
+      const double s = std::clamp((dE * dA - EA * dd) / den, 0.0, 1.0);
+      const double q = dA + s * dE;
+      best = std::min(best, dd * (AA + s * (2.0 * EA + s * EE)) - q * q);
+    }
+    return best <= reach2 * dd;
+  }
+};
 
 // The 4 x 4 pixel blocks whose camera rays may meet a tube, and for each the segments whose
 // capsules they may meet.
@@ -200,8 +203,8 @@ struct TubeBlockList {
   std::vector<int> first, segments;
 };
 
-// The blocks of `tube`: within the screen box of each piece, the blocks BlockMayMeetPiece
-// keeps, each with the segments of the pieces that kept it.
+// The blocks of `tube`: within the screen box of each piece, the blocks PieceTest keeps, each with
+// the segments of the pieces that kept it.
 TubeBlockList TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
   const std::size_t blocks = static_cast<std::size_t>(f.blocks_x) * f.blocks_y;
   TubeBlockList out;
@@ -234,14 +237,16 @@ TubeBlockList TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
         std::min(static_cast<int>(std::min(u1, double(in.width))) / kBlock, f.blocks_x - 1);
     const int by1 =
         std::min(static_cast<int>(std::min(v1, double(in.height))) / kBlock, f.blocks_y - 1);
-    const Vec3 a = piece.a - f.camera_world, b = piece.b - f.camera_world;
-    const double reach = reach_base + (std::max(a.norm(), b.norm()) + tube.radius_m) * beta;
+    const Vec3 a = R_camera_world * (piece.a - f.camera_world);
+    const Vec3 b = R_camera_world * (piece.b - f.camera_world);
+    const PieceTest test(a, b, reach_base + (std::max(a.norm(), b.norm()) + tube.radius_m) * beta);
     for (int by = by0; by <= by1; ++by) {
       int* row = last.data() + static_cast<std::size_t>(by) * f.blocks_x;
+      const double y = (by * kBlock + 0.5 * (kBlock - 1) - in.cy) / in.fy;
       for (int bx = bx0; bx <= bx1; ++bx) {
         const bool listed =
             row[bx] >= 0 && links[static_cast<std::size_t>(row[bx])][0] == piece.segment;
-        if (!listed && BlockMayMeetPiece(f, bx, by, a, b, reach)) {
+        if (!listed && test.MayMeet((bx * kBlock + 0.5 * (kBlock - 1) - in.cx) / in.fx, y)) {
           links.push_back({piece.segment, row[bx]});
           row[bx] = static_cast<int>(links.size()) - 1;
         }
