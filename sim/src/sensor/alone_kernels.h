@@ -136,12 +136,14 @@ inline __attribute__((always_inline)) void BlockedProjectorRays(
     // spread = max |dir[i] - dir[lane]| of the ray to q + dir[lane]: a capsule farther than its
     // radius plus that from it blocks none of them.
     const Vec3 d0(context.dir_x[lane], context.dir_y[lane], context.dir_z[lane]);
-    double spread2 = 0.0;
+    alignas(64) double apart2[kLanes];
     for (int i = 0; i < kLanes; ++i) {
-      if (tested[i] == 0) continue;
-      const Vec3 di(context.dir_x[i], context.dir_y[i], context.dir_z[i]);
-      spread2 = std::max(spread2, (di - d0).squaredNorm());
+      const double ex = context.dir_x[i] - d0.x(), ey = context.dir_y[i] - d0.y();
+      const double ez = context.dir_z[i] - d0.z();
+      apart2[i] = tested[i] != 0 ? ex * ex + ey * ey + ez * ez : 0.0;
     }
+    double spread2 = 0.0;
+    for (int i = 0; i < kLanes; ++i) spread2 = apart2[i] > spread2 ? apart2[i] : spread2;
     const double reach = tube.radius_m + std::sqrt(spread2) + kBlockOccluderPadding_m;
     const Vec3 start = context.origin + d0, u = -d0.normalized();
     const int end = alone.occluder_first[static_cast<std::size_t>(s) + 1];
