@@ -167,6 +167,59 @@ TEST(SensorVisibility, CountsFromTheFrameEqualTheCastCounts) {
   EXPECT_THROW(sim.UnoccludedPixelCounts(noisy, wrong), InputError);
 }
 
+// Tubes that shade themselves from the projector: a hairpin whose upper arm (0.1 m up) lies
+// where its shadow falls on the lower arm (the projector sits 0.14 m along +x: a point 0.1 m
+// up casts its shadow ~19 mm towards -x), and a tree whose branch arches over its trunk.
+GroundTruth SelfShading() {
+  GroundTruth truth;
+  truth.bin = FloorOnly();
+  std::vector<Vec3> hairpin;
+  for (int i = 0; i <= 10; ++i) hairpin.emplace_back(-0.019, -0.1 + 0.02 * i, kRadius_m);
+  for (int i = 1; i <= 4; ++i) {  // the bend, up and over
+    const double a = kPi * i / 4.0;
+    hairpin.emplace_back(-0.019 + 0.019 * (1.0 - std::cos(a)) / 2.0, 0.1 + 0.03 * std::sin(a),
+                         kRadius_m + 0.1 * (1.0 - std::cos(a)) / 2.0);
+  }
+  for (int i = 1; i <= 10; ++i) hairpin.emplace_back(0.0, 0.1 - 0.02 * i, kRadius_m + 0.1);
+  truth.tubes.push_back(Chain(0, hairpin));
+  TubeTruth tree = Chain(
+      1, {Vec3(0.15, -0.1, kRadius_m), Vec3(0.15, -0.05, kRadius_m), Vec3(0.15, 0.0, kRadius_m),
+          Vec3(0.15, 0.05, kRadius_m), Vec3(0.15, 0.1, kRadius_m)});
+  // The branch leaves the trunk's middle node, rises and runs back over the trunk.
+  const int middle = 2;
+  const std::vector<Vec3> branch = {Vec3(0.15, -0.01, 0.05), Vec3(0.15, -0.04, 0.09),
+                                    Vec3(0.15, -0.09, 0.09)};
+  int previous = middle;
+  for (const Vec3& p : branch) {
+    tree.geometry.nodes.push_back(p);
+    const int id = static_cast<int>(tree.geometry.nodes.size()) - 1;
+    tree.geometry.segments.push_back({previous, id});
+    previous = id;
+  }
+  truth.tubes.push_back(tree);
+  return truth;
+}
+
+TEST(SensorVisibility, AloneCountsEqualFullFramesWhereATubeShadesItself) {
+  const GroundTruth truth = SelfShading();
+  SensorSimulator sim(truth);
+  sim.Commit();
+  SensorSpec lit = Zivid();
+  lit.projector_shadowing = false;
+  const std::vector<int> shaded = sim.UnoccludedPixelCounts(Zivid());
+  const std::vector<int> unshaded = sim.UnoccludedPixelCounts(lit);
+  for (int k = 0; k < 2; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    EXPECT_EQ(shaded[i], AloneByFullFrame(truth, k, Zivid())) << "tube " << k;
+    EXPECT_EQ(unshaded[i], AloneByFullFrame(truth, k, lit)) << "tube " << k;
+    // The shadow of the tube's own capsules is there to be counted: more pixels are lost to
+    // the projector than a lone cylinder loses facing away from it (~10 % of its width at
+    // this 9 degree baseline).
+    EXPECT_LT(shaded[i], 0.85 * unshaded[i])
+        << "tube " << k << ": " << shaded[i] << " / " << unshaded[i];
+  }
+}
+
 TEST(SensorAmodal, DepthIsTheFramesDepthWhereverTheTubeIsSeen) {
   // RenderAmodal casts the frame's rays with the frame's kernels at one tube alone: where the
   // frame sees tube k first, the amodal depth is the frame's exact depth to the bit; the
