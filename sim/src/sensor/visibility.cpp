@@ -243,13 +243,24 @@ TubeBlockList TubeBlocks(const FrameSetup& f, const TubeCapsules& tube) {
     for (int by = by0; by <= by1; ++by) {
       int* row = last.data() + static_cast<std::size_t>(by) * f.blocks_x;
       const double y = (by * kBlock + 0.5 * (kBlock - 1) - in.cy) / in.fy;
-      for (int bx = bx0; bx <= bx1; ++bx) {
-        const bool listed =
-            row[bx] >= 0 && links[static_cast<std::size_t>(row[bx])][0] == piece.segment;
-        if (!listed && test.MayMeet((bx * kBlock + 0.5 * (kBlock - 1) - in.cx) / in.fx, y)) {
-          links.push_back({piece.segment, row[bx]});
-          row[bx] = static_cast<int>(links.size()) - 1;
-        }
+      auto listed = [&](int bx) {
+        return row[bx] >= 0 && links[static_cast<std::size_t>(row[bx])][0] == piece.segment;
+      };
+      auto kept = [&](int bx) {
+        return listed(bx) || test.MayMeet((bx * kBlock + 0.5 * (kBlock - 1) - in.cx) / in.fx, y);
+      };
+      // The kept blocks of a row are an interval: the centre rays within reach of the piece
+      // are the central projection of a convex set. Only its ends are searched for; a block
+      // between them is kept untested (if rounding made the set not quite an interval, that
+      // only keeps a block more).
+      int lo = bx0;
+      while (lo <= bx1 && !kept(lo)) ++lo;
+      int hi = bx1;
+      while (hi > lo && !kept(hi)) --hi;
+      for (int bx = lo; bx <= hi; ++bx) {
+        if (listed(bx)) continue;
+        links.push_back({piece.segment, row[bx]});
+        row[bx] = static_cast<int>(links.size()) - 1;
       }
     }
     by_lo = std::min(by_lo, by0);
@@ -390,6 +401,23 @@ int FrameLabels(const Capture& frame, int bx, int by, std::uint16_t* label) {
   return pixels;
 }
 
+// The world directions of a block's camera rays, as CameraPacket::Aim computes them (the same
+// expressions, so the same bits), without the packet's Embree fields.
+struct BlockRays {
+  alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];
+  alignas(64) int inside[kLanes];  // -1: the pixel is in the image, else 0
+
+  void Aim(const FrameSetup& f, int bx, int by) {
+    const CameraIntrinsics& in = f.intrinsics;
+    for (int lane = 0; lane < kLanes; ++lane) {
+      const int u = bx * kBlock + lane % kBlock, v = by * kBlock + lane / kBlock;
+      inside[lane] = u < in.width && v < in.height ? -1 : 0;
+      const Vec3 d = f.R_world_camera * f.Ray(u, v);
+      dx[lane] = d.x(), dy[lane] = d.y(), dz[lane] = d.z();
+    }
+  }
+};
+
 // The counts of the tubes whose blocks come with their segments, block by block: a block's
 // rays are aimed once for all its tubes, and its frame labels read once. A pixel the frame
 // measured on tube k counts for k without a ray; a block of only such pixels is not cast.
@@ -423,48 +451,47 @@ std::vector<int> CountByLists(const AlonePass& pass, const Capture* frame) {
   std::vector<int> counts(tubes, 0);
   std::mutex counts_mutex;
   constexpr std::size_t kTaskBlocks = kTileBlocksX * kTileBlocksY;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, cast_blocks.size(), kTaskBlocks),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      std::vector<int> local(tubes, 0);
-                      CameraPacket camera(f, pass.camera_terms);
-                      ShadowPacket shadow(f, pass.projector_terms);
-                      alignas(64) int active[kLanes];
-                      for (std::size_t w = r.begin(); w != r.end(); ++w) {
-                        const auto b = static_cast<std::size_t>(cast_blocks[w]);
-                        const int bx = static_cast<int>(b) % f.blocks_x,
-                                  by = static_cast<int>(b) / f.blocks_x;
-                        std::uint16_t label[kLanes];
-                        const int pixels = frame ? FrameLabels(*frame, bx, by, label) : 0;
-                        bool aimed = false;
-                        for (int e = first[b]; e < first[b + 1]; ++e) {
-                          const auto [k, i] = entries[static_cast<std::size_t>(e)];
-                          int measured = 0;
-                          bool known[kLanes] = {};
-                          if (frame) {
-                            const auto own = static_cast<std::uint16_t>(kLabelFirstTube + k);
-                            for (int lane = 0; lane < kLanes; ++lane) {
-                              known[lane] = label[lane] == own;
-                              measured += known[lane] ? 1 : 0;
-                            }
-                            local[static_cast<std::size_t>(k)] += measured;
-                            if (measured == pixels) continue;
-                          }
-                          if (!aimed) camera.Aim(f, bx, by, nullptr), aimed = true;
-                          for (int lane = 0; lane < kLanes; ++lane)
-                            active[lane] = known[lane] ? 0 : camera.valid[lane];
-                          const TubeBlockList& list = pass.blocks_of[static_cast<std::size_t>(k)];
-                          const auto at = static_cast<std::size_t>(i);
-                          const AloneRays rays{camera.context.dir_x, camera.context.dir_y,
-                                               camera.context.dir_z, active, lanes};
-                          local[static_cast<std::size_t>(k)] +=
-                              count_block(pass.alone[static_cast<std::size_t>(k)], f, rays,
-                                          list.segments.data() + list.first[at],
-                                          list.first[at + 1] - list.first[at], &shadow);
-                        }
-                      }
-                      std::lock_guard<std::mutex> lock(counts_mutex);
-                      for (std::size_t k = 0; k < tubes; ++k) counts[k] += local[k];
-                    });
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, cast_blocks.size(), kTaskBlocks),
+      [&](const tbb::blocked_range<std::size_t>& r) {
+        std::vector<int> local(tubes, 0);
+        BlockRays block_rays;
+        ShadowPacket shadow(f, pass.projector_terms);
+        alignas(64) int active[kLanes];
+        for (std::size_t w = r.begin(); w != r.end(); ++w) {
+          const auto b = static_cast<std::size_t>(cast_blocks[w]);
+          const int bx = static_cast<int>(b) % f.blocks_x, by = static_cast<int>(b) / f.blocks_x;
+          std::uint16_t label[kLanes];
+          const int pixels = frame ? FrameLabels(*frame, bx, by, label) : 0;
+          bool aimed = false;
+          for (int e = first[b]; e < first[b + 1]; ++e) {
+            const auto [k, i] = entries[static_cast<std::size_t>(e)];
+            int measured = 0;
+            bool known[kLanes] = {};
+            if (frame) {
+              const auto own = static_cast<std::uint16_t>(kLabelFirstTube + k);
+              for (int lane = 0; lane < kLanes; ++lane) {
+                known[lane] = label[lane] == own;
+                measured += known[lane] ? 1 : 0;
+              }
+              local[static_cast<std::size_t>(k)] += measured;
+              if (measured == pixels) continue;
+            }
+            if (!aimed) block_rays.Aim(f, bx, by), aimed = true;
+            for (int lane = 0; lane < kLanes; ++lane)
+              active[lane] = known[lane] ? 0 : block_rays.inside[lane];
+            const TubeBlockList& list = pass.blocks_of[static_cast<std::size_t>(k)];
+            const auto at = static_cast<std::size_t>(i);
+            const AloneRays rays{block_rays.dx, block_rays.dy, block_rays.dz, active, lanes};
+            local[static_cast<std::size_t>(k)] +=
+                count_block(pass.alone[static_cast<std::size_t>(k)], f, rays,
+                            list.segments.data() + list.first[at],
+                            list.first[at + 1] - list.first[at], &shadow);
+          }
+        }
+        std::lock_guard<std::mutex> lock(counts_mutex);
+        for (std::size_t k = 0; k < tubes; ++k) counts[k] += local[k];
+      });
   return counts;
 }
 
