@@ -46,10 +46,9 @@ struct AloneRays {
 // The pixels of the block at which the tube alone is measured: the first entry among
 // `candidates` (segment indices in increasing order, a superset of the segments any active ray
 // meets), shaded, and with projector shadowing its projector ray tested against the occluders
-// of the segment it starts on. `shadow` is scratch (its SetAll aims the projector rays).
+// of the segment it starts on.
 using AloneBlockFunction = int (*)(const AloneTube& alone, const FrameSetup& f,
-                                   const AloneRays& rays, const int* candidates, int n_candidates,
-                                   ShadowPacket* shadow);
+                                   const AloneRays& rays, const int* candidates, int n_candidates);
 
 // The chosen kernel for the capsule kernels' instruction set (CapsuleKernels::isa).
 AloneBlockFunction AloneBlockKernel(const char* isa);
@@ -113,13 +112,30 @@ TANGLE_ALWAYS_INLINE bool MayBlockNear(const Vec3& start, const Vec3& u, const V
 // (~1e-16 m at 1 m).
 constexpr double kBlockOccluderPadding_m = 1e-5;
 
-// Which lit lanes' projector rays (aimed in shadow.context, starting on segment[i]) meet an
-// occluder of their segment: into occluded[i] (0 or 1).
+// The projector rays of a block's hits as the capsule kernels test them: the segment from the
+// projector centre to start point - projector centre, the start kShadowOffset_m off the hit
+// towards the projector. ShadowPacket::SetAll's expressions, so the same bits.
+struct ProjectorRays {
+  alignas(64) double dx[kLanes], dy[kLanes], dz[kLanes];
+
+  __attribute__((always_inline)) void Aim(const FrameSetup& f, const ShadedLanes& lanes) {
+    const double qx = f.projector_world.x(), qy = f.projector_world.y();
+    const double qz = f.projector_world.z();
+    for (int i = 0; i < kLanes; ++i) {
+      const double tnear = kShadowOffset_m / lanes.distance[i];
+      dx[i] = lanes.px[i] + tnear * lanes.tx[i] - qx;
+      dy[i] = lanes.py[i] + tnear * lanes.ty[i] - qy;
+      dz[i] = lanes.pz[i] + tnear * lanes.tz[i] - qz;
+    }
+  }
+};
+
+// Which lit lanes' projector rays (starting on segment[i]) meet an occluder of their segment:
+// into occluded[i] (0 or 1). q: the projector centre.
 inline __attribute__((always_inline)) void BlockedProjectorRays(
-    const AloneTube& alone, const ShadowPacket& shadow, const std::int32_t* lit,
+    const AloneTube& alone, const ProjectorRays& rays, const Vec3& q, const std::int32_t* lit,
     const std::int64_t* segment, unsigned n, std::int64_t* occluded) {
   const TubeCapsules& tube = *alone.tube;
-  const TubeContext& context = shadow.context;
   bool done[kLanes];
   for (int i = 0; i < kLanes; ++i) occluded[i] = 0, done[i] = lit[i] == 0;
   CylinderTerms ct;
@@ -135,24 +151,24 @@ inline __attribute__((always_inline)) void BlockedProjectorRays(
     // The lanes' rays run from the projector centre q to q + dir[i], so each lies within
     // spread = max |dir[i] - dir[lane]| of the ray to q + dir[lane]: a capsule farther than its
     // radius plus that from it blocks none of them.
-    const Vec3 d0(context.dir_x[lane], context.dir_y[lane], context.dir_z[lane]);
+    const Vec3 d0(rays.dx[lane], rays.dy[lane], rays.dz[lane]);
     alignas(64) double apart2[kLanes];
     for (int i = 0; i < kLanes; ++i) {
-      const double ex = context.dir_x[i] - d0.x(), ey = context.dir_y[i] - d0.y();
-      const double ez = context.dir_z[i] - d0.z();
+      const double ex = rays.dx[i] - d0.x(), ey = rays.dy[i] - d0.y();
+      const double ez = rays.dz[i] - d0.z();
       apart2[i] = tested[i] != 0 ? ex * ex + ey * ey + ez * ez : 0.0;
     }
     double spread2 = 0.0;
     for (int i = 0; i < kLanes; ++i) spread2 = apart2[i] > spread2 ? apart2[i] : spread2;
     const double reach = tube.radius_m + std::sqrt(spread2) + kBlockOccluderPadding_m;
-    const Vec3 start = context.origin + d0, u = -d0.normalized();
+    const Vec3 start = q + d0, u = -d0.normalized();
     const int end = alone.occluder_first[static_cast<std::size_t>(s) + 1];
     for (int k = alone.occluder_first[static_cast<std::size_t>(s)]; k < end; ++k) {
       const int j = alone.occluders[static_cast<std::size_t>(k)];
       const Capsule& c = tube.segments[static_cast<std::size_t>(j)];
       if (!MayBlockNear(start, u, c.a, c.b, reach)) continue;
       const CapsuleOriginTerms& ot = alone.projector_terms[j];
-      ct.Compute(context.dir_x, context.dir_y, context.dir_z, n, c, ot);
+      ct.Compute(rays.dx, rays.dy, rays.dz, n, c, ot);
       if (!MayMeetCapsule(
               ct, n, c, ot, tube.radius_m,
               [&](unsigned i) { return (tested[i] != 0) & (occluded[i] == 0); },
@@ -167,8 +183,7 @@ inline __attribute__((always_inline)) void BlockedProjectorRays(
 
 inline __attribute__((always_inline)) int AloneBlockBody(const AloneTube& alone,
                                                          const FrameSetup& f, const AloneRays& rays,
-                                                         const int* candidates, int n_candidates,
-                                                         ShadowPacket* shadow) {
+                                                         const int* candidates, int n_candidates) {
   alignas(64) double best[kLanes];
   alignas(64) std::int64_t segment[kLanes];
   NearestEntries(alone, rays, candidates, n_candidates, best, segment);
@@ -188,19 +203,17 @@ inline __attribute__((always_inline)) int AloneBlockBody(const AloneTube& alone,
   }
   s.Shade(f, kLanes);
   alignas(64) std::int32_t lit[kLanes];
-  alignas(64) unsigned start_geometry[kLanes], start_segment[kLanes];
   std::int32_t lit_count = 0;
   for (int i = 0; i < kLanes; ++i) {
     const bool hit = segment[i] >= 0;
     lit[i] = hit && s.state[i] == kLit;
     lit_count += lit[i];
-    start_geometry[i] = hit ? 0u : RTC_INVALID_GEOMETRY_ID;
-    start_segment[i] = hit ? static_cast<unsigned>(segment[i]) : RTC_INVALID_GEOMETRY_ID;
   }
   if (!f.projector_shadowing || lit_count == 0) return lit_count;
-  shadow->SetAll(f, s, lit, start_geometry, start_segment);
+  ProjectorRays projector;
+  projector.Aim(f, s);
   alignas(64) std::int64_t occluded[kLanes];
-  BlockedProjectorRays(alone, *shadow, lit, segment, rays.lanes, occluded);
+  BlockedProjectorRays(alone, projector, f.projector_world, lit, segment, rays.lanes, occluded);
   int count = 0;
   for (int i = 0; i < kLanes; ++i) count += lit[i] != 0 && occluded[i] == 0 ? 1 : 0;
   return count;

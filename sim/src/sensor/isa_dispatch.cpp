@@ -89,20 +89,19 @@ __attribute__((target("avx2"))) void NoiseAvx2(NoiseLanes* lanes, const NoisePar
 #endif
 
 int AloneBlockBaseline(const AloneTube& alone, const FrameSetup& f, const AloneRays& rays,
-                       const int* candidates, int n_candidates, ShadowPacket* shadow) {
-  return AloneBlockBody(alone, f, rays, candidates, n_candidates, shadow);
+                       const int* candidates, int n_candidates) {
+  return AloneBlockBody(alone, f, rays, candidates, n_candidates);
 }
 #ifdef TANGLE_X86_KERNELS
 __attribute__((target("avx512f"))) int AloneBlockAvx512(const AloneTube& alone, const FrameSetup& f,
                                                         const AloneRays& rays,
-                                                        const int* candidates, int n_candidates,
-                                                        ShadowPacket* shadow) {
-  return AloneBlockBody(alone, f, rays, candidates, n_candidates, shadow);
+                                                        const int* candidates, int n_candidates) {
+  return AloneBlockBody(alone, f, rays, candidates, n_candidates);
 }
 __attribute__((target("avx2"))) int AloneBlockAvx2(const AloneTube& alone, const FrameSetup& f,
                                                    const AloneRays& rays, const int* candidates,
-                                                   int n_candidates, ShadowPacket* shadow) {
-  return AloneBlockBody(alone, f, rays, candidates, n_candidates, shadow);
+                                                   int n_candidates) {
+  return AloneBlockBody(alone, f, rays, candidates, n_candidates);
 }
 #endif
 

@@ -456,7 +456,6 @@ std::vector<int> CountByLists(const AlonePass& pass, const Capture* frame) {
       [&](const tbb::blocked_range<std::size_t>& r) {
         std::vector<int> local(tubes, 0);
         BlockRays block_rays;
-        ShadowPacket shadow(f, pass.projector_terms);
         alignas(64) int active[kLanes];
         for (std::size_t w = r.begin(); w != r.end(); ++w) {
           const auto b = static_cast<std::size_t>(cast_blocks[w]);
@@ -483,10 +482,9 @@ std::vector<int> CountByLists(const AlonePass& pass, const Capture* frame) {
             const TubeBlockList& list = pass.blocks_of[static_cast<std::size_t>(k)];
             const auto at = static_cast<std::size_t>(i);
             const AloneRays rays{block_rays.dx, block_rays.dy, block_rays.dz, active, lanes};
-            local[static_cast<std::size_t>(k)] +=
-                count_block(pass.alone[static_cast<std::size_t>(k)], f, rays,
-                            list.segments.data() + list.first[at],
-                            list.first[at + 1] - list.first[at], &shadow);
+            local[static_cast<std::size_t>(k)] += count_block(
+                pass.alone[static_cast<std::size_t>(k)], f, rays,
+                list.segments.data() + list.first[at], list.first[at + 1] - list.first[at]);
           }
         }
         std::lock_guard<std::mutex> lock(counts_mutex);
@@ -580,7 +578,9 @@ std::vector<int> SensorSimulator::AloneCounts(const SensorSpec& sensor,
                  im.tube_scenes,
                  im.tube_of_geometry,
                  MakeOriginTable(f.camera_world, im.tube_of_geometry),
-                 MakeOriginTable(f.projector_world, im.tube_of_geometry)};
+                 MakeOriginTable(f.projector_world, im.tube_of_geometry),
+                 {},
+                 {}};
   pass.blocks_of.resize(counts.size());
   pass.alone.resize(counts.size());
   tbb::parallel_for(std::size_t{0}, counts.size(), [&](std::size_t k) {
