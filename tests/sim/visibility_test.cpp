@@ -214,7 +214,7 @@ TEST(SensorVisibility, AloneCountsEqualFullFramesWhereATubeShadesItself) {
     EXPECT_EQ(unshaded[i], AloneByFullFrame(truth, k, lit)) << "tube " << k;
     // The shadow of the tube's own capsules is there to be counted: more pixels are lost to
     // the projector than a lone cylinder loses facing away from it (~10 % of its width at
-    // this 9 degree baseline).
+    // this 9 degree baseline). Measured 2026-12-22: 0.64 (hairpin) and 0.81 (tree).
     EXPECT_LT(shaded[i], 0.85 * unshaded[i])
         << "tube " << k << ": " << shaded[i] << " / " << unshaded[i];
   }
