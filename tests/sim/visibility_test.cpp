@@ -4,7 +4,7 @@
 // checked here against a full frame of a simulator holding that one tube, for a tangled pile
 // with tubes reaching out of the image and rising steeply towards the camera, with and
 // without projector shadows, with lens distortion (no culling) and an image that ends inside
-// a 4 x 4 block.
+// a 4 x 4 block; for tubes that shade themselves; and at every SIMD width of the kernels.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -217,6 +217,29 @@ TEST(SensorVisibility, AloneCountsEqualFullFramesWhereATubeShadesItself) {
     // this 9 degree baseline). Measured 2026-12-22: 0.64 (hairpin) and 0.81 (tree).
     EXPECT_LT(shaded[i], 0.85 * unshaded[i])
         << "tube " << k << ": " << shaded[i] << " / " << unshaded[i];
+  }
+}
+
+TEST(SensorVisibility, CountsDoNotDependOnTheCpuKernels) {
+  // The block kernel runs at the capsule kernels' width (AVX-512, AVX2 or the x86-64
+  // baseline); pinned to the narrower ones it gives the same counts, shadows on and off.
+  __builtin_cpu_init();
+  std::vector<std::array<const char*, 2>> pins = {{"isa=sse4.2", "baseline"}};
+  if (__builtin_cpu_supports("avx2")) pins.push_back({"isa=avx2", "avx2"});
+  SensorSpec unshadowed = Zivid();
+  unshadowed.projector_shadowing = false;
+  for (const GroundTruth& truth : {Pile(), SelfShading()}) {
+    SensorSimulator native(truth);
+    native.Commit();
+    for (const auto& pin : pins) {
+      SensorSimulator pinned(truth, pin[0]);
+      pinned.Commit();
+      EXPECT_STREQ(pinned.KernelIsa(), pin[1]);
+      for (const SensorSpec& sensor : {Zivid(), unshadowed}) {
+        EXPECT_EQ(pinned.UnoccludedPixelCounts(sensor), native.UnoccludedPixelCounts(sensor))
+            << pin[0] << " against " << native.KernelIsa();
+      }
+    }
   }
 }
 
