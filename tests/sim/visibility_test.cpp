@@ -4,7 +4,7 @@
 // checked here against a full frame of a simulator holding that one tube, for a tangled pile
 // with tubes reaching out of the image and rising steeply towards the camera, with and
 // without projector shadows, with lens distortion (no culling) and an image that ends inside
-// a 4 x 4 block.
+// a 4 x 4 block; for tubes that shade themselves; and at every SIMD width of the kernels.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -165,6 +165,82 @@ TEST(SensorVisibility, CountsFromTheFrameEqualTheCastCounts) {
   Capture wrong = sim.Render(noisy, 5);
   wrong.width = 10;
   EXPECT_THROW(sim.UnoccludedPixelCounts(noisy, wrong), InputError);
+}
+
+// Tubes that shade themselves from the projector: a hairpin whose upper arm (0.1 m up) lies
+// where its shadow falls on the lower arm (the projector sits 0.14 m along +x: a point 0.1 m
+// up casts its shadow ~19 mm towards -x), and a tree whose branch arches over its trunk.
+GroundTruth SelfShading() {
+  GroundTruth truth;
+  truth.bin = FloorOnly();
+  std::vector<Vec3> hairpin;
+  for (int i = 0; i <= 10; ++i) hairpin.emplace_back(-0.019, -0.1 + 0.02 * i, kRadius_m);
+  for (int i = 1; i <= 4; ++i) {  // the bend, up and over
+    const double a = kPi * i / 4.0;
+    hairpin.emplace_back(-0.019 + 0.019 * (1.0 - std::cos(a)) / 2.0, 0.1 + 0.03 * std::sin(a),
+                         kRadius_m + 0.1 * (1.0 - std::cos(a)) / 2.0);
+  }
+  for (int i = 1; i <= 10; ++i) hairpin.emplace_back(0.0, 0.1 - 0.02 * i, kRadius_m + 0.1);
+  truth.tubes.push_back(Chain(0, hairpin));
+  TubeTruth tree = Chain(
+      1, {Vec3(0.15, -0.1, kRadius_m), Vec3(0.15, -0.05, kRadius_m), Vec3(0.15, 0.0, kRadius_m),
+          Vec3(0.15, 0.05, kRadius_m), Vec3(0.15, 0.1, kRadius_m)});
+  // The branch leaves the trunk's middle node, rises and runs back over the trunk.
+  const int middle = 2;
+  const std::vector<Vec3> branch = {Vec3(0.15, -0.01, 0.05), Vec3(0.15, -0.04, 0.09),
+                                    Vec3(0.15, -0.09, 0.09)};
+  int previous = middle;
+  for (const Vec3& p : branch) {
+    tree.geometry.nodes.push_back(p);
+    const int id = static_cast<int>(tree.geometry.nodes.size()) - 1;
+    tree.geometry.segments.push_back({previous, id});
+    previous = id;
+  }
+  truth.tubes.push_back(tree);
+  return truth;
+}
+
+TEST(SensorVisibility, AloneCountsEqualFullFramesWhereATubeShadesItself) {
+  const GroundTruth truth = SelfShading();
+  SensorSimulator sim(truth);
+  sim.Commit();
+  SensorSpec lit = Zivid();
+  lit.projector_shadowing = false;
+  const std::vector<int> shaded = sim.UnoccludedPixelCounts(Zivid());
+  const std::vector<int> unshaded = sim.UnoccludedPixelCounts(lit);
+  for (int k = 0; k < 2; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    EXPECT_EQ(shaded[i], AloneByFullFrame(truth, k, Zivid())) << "tube " << k;
+    EXPECT_EQ(unshaded[i], AloneByFullFrame(truth, k, lit)) << "tube " << k;
+    // The shadow of the tube's own capsules is there to be counted: more pixels are lost to
+    // the projector than a lone cylinder loses facing away from it (~10 % of its width at
+    // this 9 degree baseline). Measured 2026-12-22: 0.64 (hairpin) and 0.81 (tree).
+    EXPECT_LT(shaded[i], 0.85 * unshaded[i])
+        << "tube " << k << ": " << shaded[i] << " / " << unshaded[i];
+  }
+}
+
+TEST(SensorVisibility, CountsDoNotDependOnTheCpuKernels) {
+  // The block kernel runs at the capsule kernels' width (AVX-512, AVX2 or the x86-64
+  // baseline); pinned to the narrower ones it gives the same counts, shadows on and off.
+  __builtin_cpu_init();
+  std::vector<std::array<const char*, 2>> pins = {{"isa=sse4.2", "baseline"}};
+  if (__builtin_cpu_supports("avx2")) pins.push_back({"isa=avx2", "avx2"});
+  SensorSpec unshadowed = Zivid();
+  unshadowed.projector_shadowing = false;
+  for (const GroundTruth& truth : {Pile(), SelfShading()}) {
+    SensorSimulator native(truth);
+    native.Commit();
+    for (const auto& pin : pins) {
+      SensorSimulator pinned(truth, pin[0]);
+      pinned.Commit();
+      EXPECT_STREQ(pinned.KernelIsa(), pin[1]);
+      for (const SensorSpec& sensor : {Zivid(), unshadowed}) {
+        EXPECT_EQ(pinned.UnoccludedPixelCounts(sensor), native.UnoccludedPixelCounts(sensor))
+            << pin[0] << " against " << native.KernelIsa();
+      }
+    }
+  }
 }
 
 TEST(SensorAmodal, DepthIsTheFramesDepthWhereverTheTubeIsSeen) {
