@@ -36,9 +36,18 @@ double SideCost(const Vec3& end, const Vec3& out, const Vec3& meet, const Joinin
   return gap + params.angle_weight_m_per_deg * miss_deg + branches.branch_cost_m;
 }
 
+// Whether cylinder c's axis points somewhere: not a fragment shorter than the tube's radius,
+// not a piece marked aimless (an end cap, whose fitted axis is any line through its sphere's
+// centre).
+bool Aims(const std::vector<Cylinder>& cylinders, const std::vector<char>& aimless, int c) {
+  if (c < static_cast<int>(aimless.size()) && aimless[c]) return false;
+  return cylinders[c].length_m >= cylinders[c].radius_m;
+}
+
 // The gaps of chain pairs as sides.
 void GapSides(const std::vector<Cylinder>& cylinders, const std::vector<JoinCandidate>& pairs,
-              const JoiningParams& params, const BranchParams& branches, std::vector<Side>* sides) {
+              const JoiningParams& params, const BranchParams& branches,
+              const std::vector<char>& aimless, std::vector<Side>* sides) {
   const int ends = 2 * static_cast<int>(cylinders.size());
   for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
     const JoinCandidate& p = pairs[k];
@@ -52,7 +61,7 @@ void GapSides(const std::vector<Cylinder>& cylinders, const std::vector<JoinCand
         half_m + branches.max_reach_m + branches.max_offset_m + cylinders[p.a / 2].radius_m;
     for (int e = 0; e < ends; ++e) {
       if (e / 2 == p.a / 2 || e / 2 == p.b / 2) continue;
-      if (!(cylinders[e / 2].length_m >= cylinders[e / 2].radius_m)) continue;
+      if (!Aims(cylinders, aimless, e / 2)) continue;
       const Vec3& end = EndPoint(cylinders, e);
       if ((end - mid).norm() > within_m) continue;
       const Vec3 out = Outward(cylinders, e);
@@ -68,14 +77,14 @@ void GapSides(const std::vector<Cylinder>& cylinders, const std::vector<JoinCand
 
 std::vector<Side> SideCandidates(const std::vector<Cylinder>& cylinders,
                                  const std::vector<JoinCandidate>& pairs,
-                                 const JoiningParams& params, const BranchParams& branches) {
+                                 const JoiningParams& params, const BranchParams& branches,
+                                 const std::vector<char>& aimless) {
   std::vector<Side> sides;
-  GapSides(cylinders, pairs, params, branches, &sides);
+  GapSides(cylinders, pairs, params, branches, aimless, &sides);
   const int n = static_cast<int>(cylinders.size());
   for (int e = 0; e < 2 * n; ++e) {
+    if (!Aims(cylinders, aimless, e / 2)) continue;
     const Cylinder& c = cylinders[e / 2];
-    // A piece shorter than the tube's radius has no axis to aim by (a fragment).
-    if (!(c.length_m >= c.radius_m)) continue;
     const Vec3& end = EndPoint(cylinders, e);
     const Vec3 out = Outward(cylinders, e);
     for (int j = 0; j < n; ++j) {
@@ -148,11 +157,16 @@ class Decision {
   void Run(const std::vector<JoinCandidate>& pairs, const std::vector<Side>& sides) {
     pairs_ = &pairs;
     sides_ = &sides;
-    std::size_t i = 0, k = 0;
-    while (i < pairs.size() || k < sides.size()) {
+    deferred_.assign(pairs.size(), {});
+    std::size_t k = 0;
+    while (next_pair_ < static_cast<int>(pairs.size()) || k < sides.size()) {
       // Ties go to the chain pair: a chain join is the paper's default.
-      if (k == sides.size() || (i < pairs.size() && !(sides[k].cost_m < pairs[i].cost_m))) {
-        TryChain(pairs[i++]);
+      if (k == sides.size() || (next_pair_ < static_cast<int>(pairs.size()) &&
+                                !(sides[k].cost_m < pairs[next_pair_].cost_m))) {
+        const int j = next_pair_++;
+        TryChain(pairs[j]);
+        const std::vector<int> retry = std::move(deferred_[j]);
+        for (const int w : retry) TrySide(w);
       } else {
         TrySide(static_cast<int>(k++));
       }
@@ -206,11 +220,9 @@ class Decision {
       ++st_.rejected_not_free;
       return;
     }
-    const double euclid = (EndPoint(cylinders_, p.b) - EndPoint(cylinders_, p.a)).norm();
-    const double joined = chains_.Length(ca) + chains_.Length(cb) + euclid;
+    const double euclid = Euclid(p);
     const bool branch = branch_chain_[chains_.Find(ca)] || branch_chain_[chains_.Find(cb)];
-    if (joined > params_.max_tube_length_m || (branch && joined > branches_.max_branch_length_m) ||
-        trees_.Length(ca) + trees_.Length(cb) + euclid > branches_.max_tree_length_m) {
+    if (!LengthsAllow(p)) {
       ++st_.rejected_length;
       return;
     }
@@ -251,6 +263,11 @@ class Decision {
         return;
       }
     }
+    const int before = ChainFirst(s);
+    if (before >= 0) {
+      deferred_[before].push_back(k);
+      return;
+    }
     if (std::min(trees_.Length(c), trees_.Length(s.cylinder)) > branches_.max_branch_length_m ||
         trees_.Length(c) + trees_.Length(s.cylinder) + s.gap_m > branches_.max_tree_length_m) {
       ++bst_.rejected_length;
@@ -264,6 +281,50 @@ class Decision {
     for (const int w : waiting) TrySide(w);
   }
 
+  double Euclid(const JoinCandidate& p) const {
+    return (EndPoint(cylinders_, p.b) - EndPoint(cylinders_, p.a)).norm();
+  }
+
+  // The length limits of a chain pair: the chain, a branch's chain, the tree.
+  bool LengthsAllow(const JoinCandidate& p) {
+    const int ca = p.a / 2, cb = p.b / 2;
+    const double euclid = Euclid(p);
+    const double joined = chains_.Length(ca) + chains_.Length(cb) + euclid;
+    const bool branch = branch_chain_[chains_.Find(ca)] || branch_chain_[chains_.Find(cb)];
+    return !(joined > params_.max_tube_length_m ||
+             (branch && joined > branches_.max_branch_length_m) ||
+             trees_.Length(ca) + trees_.Length(cb) + euclid > branches_.max_tree_length_m);
+  }
+
+  // A side makes one tree of two and its end's chain a branch, which may then not grow
+  // beyond max_branch_length_m. The first chain pair not yet tried, at most chain_first_m
+  // dearer than the side, from a free end of one of the two trees (not the side's own end) to
+  // a third tree, that the lengths allow now but would refuse after the side; or -1. Such a
+  // side waits until that pair is decided.
+  int ChainFirst(const Side& s) {
+    const int c = s.end / 2;
+    const int ta = trees_.Find(c), tb = trees_.Find(s.cylinder);
+    const int branch = chains_.Find(c);
+    const double merged_m = trees_.Length(c) + trees_.Length(s.cylinder) + s.gap_m;
+    const double until_m = s.cost_m + branches_.chain_first_m;
+    const int n = static_cast<int>(pairs_->size());
+    for (int j = next_pair_; j < n && (*pairs_)[j].cost_m < until_m; ++j) {
+      const JoinCandidate& p = (*pairs_)[j];
+      if (used_[p.a] || used_[p.b] || p.a == s.end || p.b == s.end) continue;
+      const int ra = trees_.Find(p.a / 2), rb = trees_.Find(p.b / 2);
+      const bool in_a = ra == ta || ra == tb, in_b = rb == ta || rb == tb;
+      if (in_a == in_b || !LengthsAllow(p)) continue;
+      const int mine = in_a ? p.a : p.b, other = in_a ? p.b : p.a;
+      const double euclid = Euclid(p);
+      const double chain_m = chains_.Length(p.a / 2) + chains_.Length(p.b / 2) + euclid;
+      if (merged_m + trees_.Length(other / 2) + euclid > branches_.max_tree_length_m ||
+          (chains_.Find(mine / 2) == branch && chain_m > branches_.max_branch_length_m)) {
+        return j;
+      }
+    }
+    return -1;
+  }
+
   const std::vector<Cylinder>& cylinders_;
   const RangeImage* range_image_;
   const JoiningParams& params_;
@@ -275,6 +336,8 @@ class Decision {
   std::vector<char> used_;          // per end: chain-joined or a branch's root
   std::vector<char> branch_chain_;  // per chain root: its end is a branch's root
   std::vector<std::vector<int>> waiting_;
+  std::vector<std::vector<int>> deferred_;  // per chain pair: the sides waiting for it
+  int next_pair_ = 0;
   const std::vector<JoinCandidate>* pairs_ = nullptr;
   const std::vector<Side>* sides_ = nullptr;
   std::vector<BranchLink> links_;
@@ -285,7 +348,8 @@ class Decision {
 JointJoins JoinChainsAndBranches(const std::vector<Cylinder>& cylinders,
                                  const RangeImage* range_image, const JoiningParams& params,
                                  const BranchParams& branches, JoiningStats* stats,
-                                 BranchStats* branch_stats, const JoinTest& test) {
+                                 BranchStats* branch_stats, const JoinTest& test,
+                                 const std::vector<char>& aimless) {
   branches.Validate();
   if (!branches.enabled || !branches.joint) {
     return {JoinTubes(cylinders, range_image, params, stats, test), {}};
@@ -304,7 +368,7 @@ JointJoins JoinChainsAndBranches(const std::vector<Cylinder>& cylinders,
   const std::vector<JoinCandidate> pairs =
       ChainCandidates(cylinders, range_image, params, &st, test);
   st.candidate_pairs = static_cast<int>(pairs.size());
-  const std::vector<Side> sides = SideCandidates(cylinders, pairs, params, branches);
+  const std::vector<Side> sides = SideCandidates(cylinders, pairs, params, branches, aimless);
   bst.candidates = static_cast<int>(sides.size());
   Decision decision(cylinders, range_image, params, branches, st, bst);
   decision.Run(pairs, sides);

@@ -101,6 +101,7 @@ void BranchFields(V& v, B& b) {
   v("node_snap_m", b.node_snap_m, NonNegative{});
   v("joint", b.joint);
   v("branch_cost_m", b.branch_cost_m, NonNegative{});
+  v("chain_first_m", b.chain_first_m, NonNegative{});
 }
 
 }  // namespace tangle::detail

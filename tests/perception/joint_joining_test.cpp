@@ -180,5 +180,89 @@ TEST(JointJoining, BranchCostKeepsAnEndForTheChain) {
   EXPECT_THROW(p.Validate(), std::exception);
 }
 
+// A 50 cm trunk along x; a 12 cm piece coming down at 90° whose end stops 3 cm above the
+// trunk's axis (its side costs 0.03 + 0.1 = 0.13); and that piece's continuation, 17 cm
+// long, 14 cm beyond its upper end in line (a chain pair of 0.14). Piece and continuation
+// make a 0.43 m chain, too long for a branch (0.28 m).
+std::vector<Cylinder> RestingWithItsContinuation() {
+  return {Between({-0.25, 0, 1}, {0.25, 0, 1}), Between({0, 0.15, 1}, {0, 0.03, 1}),
+          Between({0, 0.29, 1}, {0, 0.46, 1})};
+}
+
+TEST(JointJoining, ASideWaitsForItsChainsContinuation) {
+  BranchParams p;
+  p.joint = true;
+  ASSERT_DOUBLE_EQ(p.chain_first_m, 0.1);
+  const Outcome waited = Perceive(RestingWithItsContinuation(), p);
+  ASSERT_EQ(waited.tubes.size(), 2u) << "the trunk, and the piece with its continuation";
+  for (const PerceivedTube& t : waited.tubes) EXPECT_TRUE(GraphOf(t).BranchPoints().empty());
+  EXPECT_EQ(waited.stats.joins, 0);
+  // Without waiting the side (0.13) goes before the chain pair (0.14), which then makes the
+  // branch too long: a false branch and the continuation left alone.
+  p.chain_first_m = 0.0;
+  const Outcome greedy = Perceive(RestingWithItsContinuation(), p);
+  EXPECT_EQ(greedy.tubes.size(), 2u);
+  EXPECT_EQ(greedy.stats.joins, 1);
+  // Waiting only for pairs at most 0.005 dearer than the side: the same as not waiting.
+  p.chain_first_m = 0.005;
+  EXPECT_EQ(Perceive(RestingWithItsContinuation(), p).stats.joins, 1);
+  p.chain_first_m = -0.01;
+  EXPECT_THROW(p.Validate(), std::exception);
+}
+
+TEST(JointJoining, AShortBranchChainStillTakesItsSide) {
+  // The continuation 5 cm long: piece, gap and continuation (0.31 m) are too long for a
+  // branch, so the side waits, the chain pair is joined and the side is refused by length.
+  // With the continuation 1.9 cm long (0.12 + 0.14 + 0.019 = 0.279 m, not too long) the
+  // side does not wait: one tree whose branch is the piece with its continuation.
+  std::vector<Cylinder> cylinders = RestingWithItsContinuation();
+  BranchParams p;
+  p.joint = true;
+  cylinders[2] = Between({0, 0.29, 1}, {0, 0.34, 1});
+  EXPECT_EQ(Perceive(cylinders, p).stats.joins, 0);
+  cylinders[2] = Between({0, 0.29, 1}, {0, 0.309, 1});
+  const Outcome tree = Perceive(cylinders, p);
+  ASSERT_EQ(tree.tubes.size(), 1u);
+  EXPECT_EQ(tree.stats.joins, 1);
+  EXPECT_EQ(GraphOf(tree.tubes[0]).BranchPoints().size(), 1u);
+}
+
+TEST(JointJoining, ASideWaitsForTheContinuationOfTheTreeItMeets) {
+  // A 52 cm chain whose end stops 2 cm above the middle of a 26 cm piece (side 0.12), and
+  // that piece's continuation in line, 20 cm long, 13 cm beyond its end (a chain pair of
+  // 0.13). After the side the tree (0.80 m) could not take the continuation (1.13 m > 1.0).
+  const std::vector<Cylinder> cylinders = {Between({-0.13, 0, 1}, {0.13, 0, 1}),
+                                           Between({0, 0.54, 1}, {0, 0.02, 1}),
+                                           Between({0.26, 0, 1}, {0.46, 0, 1})};
+  BranchParams p;
+  p.joint = true;
+  const Outcome waited = Perceive(cylinders, p);
+  EXPECT_EQ(waited.stats.joins, 0);
+  ASSERT_EQ(waited.tubes.size(), 2u);
+  EXPECT_EQ(waited.tubes[0].cylinders.size(), 2u) << "the piece and its continuation";
+  p.chain_first_m = 0.0;
+  const Outcome greedy = Perceive(cylinders, p);
+  EXPECT_EQ(greedy.stats.joins, 1);
+  EXPECT_EQ(greedy.tubes.size(), 2u) << "a false tree and the continuation alone";
+}
+
+TEST(JointJoining, AnAimlessPieceTakesNoSide) {
+  // A piece coming down at 90° onto a trunk's side: a branch, unless it is marked aimless
+  // (an end cap: its fitted axis is any line through the cap's centre).
+  const std::vector<Cylinder> cylinders = {Between({-0.25, 0, 1}, {0.25, 0, 1}),
+                                           Between({0, 0.15, 1}, {0, 0.03, 1})};
+  BranchParams p;
+  p.joint = true;
+  EXPECT_EQ(JoinChainsAndBranches(cylinders, nullptr, Joining(), p).branches.size(), 1u);
+  const JointJoins joins =
+      JoinChainsAndBranches(cylinders, nullptr, Joining(), p, nullptr, nullptr, {}, {0, 1});
+  EXPECT_TRUE(joins.branches.empty());
+  EXPECT_EQ(joins.tubes.size(), 2u);
+  // The trunk marked instead: it is still met.
+  EXPECT_EQ(JoinChainsAndBranches(cylinders, nullptr, Joining(), p, nullptr, nullptr, {}, {1, 0})
+                .branches.size(),
+            1u);
+}
+
 }  // namespace
 }  // namespace tangle

@@ -221,13 +221,17 @@ PerceptionResult OrganizedPipeline::RunOrganized(const Cloud& cloud, const BinMo
   const auto t3 = Clock::now();
 
   std::vector<Cylinder> cylinders;
+  std::vector<char> caps;
   cylinders.reserve(d.cylinders.size());
-  for (const auto& oc : d.cylinders) cylinders.push_back(oc.cylinder);
+  for (const auto& oc : d.cylinders) {
+    cylinders.push_back(oc.cylinder);
+    caps.push_back(oc.end_cap ? 1 : 0);
+  }
   const RangeImage range_image =
       JoiningRangeImage(cloud, d.grid, params_.joining.missing_pixels_cover);
   JointJoins joins =
       JoinChainsAndBranches(cylinders, &range_image, params_.joining.paper, params_.branches,
-                            &d.joining, &d.branches, MakeJoinTest(params_.joining.evidence));
+                            &d.joining, &d.branches, MakeJoinTest(params_.joining.evidence), caps);
   if (params_.fitting.reject_end_caps) DropCapChains(d.cylinders, &joins);
   d.chains = std::move(joins.tubes);
   const std::vector<JoinedTube>& joined = d.chains;

@@ -8,7 +8,10 @@
 // side + the same weight · the angle by which its axis misses the meeting point +
 // BranchParams::branch_cost_m — and taken cheapest first: each end joins once (to another end,
 // or to a side) or stays free. The 60 cm limit (JoiningParams::max_tube_length_m) applies to
-// each chain, the tree limit (BranchParams::max_tree_length_m) to the whole tree.
+// each chain, the tree limit (BranchParams::max_tree_length_m) to the whole tree. Chains
+// stay chains: a side waits for the continuation of its chain's other end when that is
+// nearly as cheap (BranchParams::chain_first_m), since a branch may not grow beyond
+// max_branch_length_m, and pieces whose axis aims nowhere (end caps) take no side.
 #include <vector>
 
 #include "tangle/perception/branch_joining.h"
@@ -26,11 +29,15 @@ struct JointJoins {
 /// The joint decision. With branches.enabled or branches.joint false: JoinTubes' chains and
 /// no links (the sequential passes; AttachBranches then runs JoinBranches). The exchange
 /// search of JoiningParams::no_join_cost_m is not run in the joint order (its cut-off is).
-/// `range_image` and `test` as for JoinTubes. The trees are made by AttachBranches
-/// (branch_joining.h) from the tubes built of the chains. Deterministic.
+/// `range_image` and `test` as for JoinTubes. `aimless` (per cylinder, may be shorter or
+/// empty) marks pieces whose axis points nowhere, e.g. end caps (a sphere fits a cylinder in
+/// any direction through its centre): their ends take no side; they still chain-join and
+/// can be met. The trees are made by AttachBranches (branch_joining.h) from the tubes built
+/// of the chains. Deterministic.
 JointJoins JoinChainsAndBranches(const std::vector<Cylinder>& cylinders,
                                  const RangeImage* range_image, const JoiningParams& params,
                                  const BranchParams& branches, JoiningStats* stats = nullptr,
-                                 BranchStats* branch_stats = nullptr, const JoinTest& test = {});
+                                 BranchStats* branch_stats = nullptr, const JoinTest& test = {},
+                                 const std::vector<char>& aimless = {});
 
 }  // namespace tangle

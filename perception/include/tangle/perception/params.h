@@ -210,6 +210,15 @@ struct BranchParams {
   /// 26 false branches on 22 scenes); 0.05-0.15 gave the same trees on C5 and tree_bin_5
   /// (docs/trees.md); 0.1 is the price of 100° of angular distance, most of the 120° range.
   double branch_cost_m = 0.1;
+  /// [m] (joint only) a side makes one tree of two and its end's chain a branch, which may
+  /// then not grow beyond max_branch_length_m. So a side waits while a chain pair not yet
+  /// decided, from another free end of one of the two trees, costs at most this much more
+  /// than the side and would be allowed now but refused after it (the tree or the branch too
+  /// long); once that pair is decided the side is tried again. On the paper bin pieces of a
+  /// tube resting against another took that side before their own continuation 0.009-0.023 m
+  /// dearer (3 false branches at 7-10 tubes), in full_bin_30 before its neighbour's
+  /// (docs/trees.md). The same 0.1 as branch_cost_m: its other ends are judged as its own.
+  double chain_first_m = 0.1;
 
   void Validate() const;
 };
