@@ -21,7 +21,8 @@ tmp="$dir/.clear_bench.png.tmp.$$"
 trap 'rm -f "$data" "$tmp"' EXIT
 specs=$(tail -n +2 "$csv" | cut -d, -f1 | sort -u | wc -l)
 tail -n +2 "$csv" | awk -F, -v specs="$specs" '{
-  label = (specs > 1 ? $1 "\\n" : "") $2 (NF > 2 ? "\\n" $3 : "")
+  label = (specs > 1 ? $1 "\\n" : "") $2 (NF > 21 && $22 != "straight" ? " " $22 : "") \
+          (NF > 2 ? "\\n" $3 : "")
   printf "\"%s\" %s %s %s %s %s %s %s\n", label, $11, $14, $13, $7, $8, $17, $18 + $19 + $20
 }' > "$data"
 rows=$(wc -l < "$data")

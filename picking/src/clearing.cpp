@@ -382,6 +382,7 @@ ClearResult RunClearing(const SceneSpec& spec, const ClearOptions& options,
   result.policy = options.policy;
   result.pipeline = options.pipeline;
   result.gripper = options.gripper;
+  result.motion = LiftMotionName(options.pick.motion);
   result.tube_count = spec.tubes.count;
 
   Pile pile = InitialPile(spec, ResolveSensor(spec));
@@ -454,6 +455,7 @@ std::string ClearResultToJson(const ClearResult& r) {
   j["policy"] = r.policy;
   j["pipeline"] = r.pipeline;
   j["gripper"] = r.gripper;
+  j["motion"] = r.motion;
   j["tube_count"] = r.tube_count;
   Json rows = Json::array();
   for (const PickRow& p : r.rows) {

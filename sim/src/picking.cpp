@@ -216,7 +216,7 @@ double LargestNodeMotion(const TubeTruth& tube, const Pose& T_after) {
   return moved;
 }
 
-/// Gripper height [m] above its start at time t of the lift profile: accelerate over ramp,
+/// Gripper height [m] above its start at time t of the straight lift: accelerate over ramp,
 /// cruise, decelerate over ramp, reaching `height` at ramp + height / speed.
 double LiftProfile(double t, const PickParams& p) {
   const double v = p.lift_speed_m_s, r = p.lift_ramp_s, h = p.lift_height_m;
@@ -229,6 +229,43 @@ double LiftProfile(double t, const PickParams& p) {
   if (t <= total - r) return 0.5 * v * r + v * (t - r);
   const double left = total - t;
   return h - 0.5 * a * left * left;
+}
+
+/// The slow start's heights [m], one per step: the speed wanted is slow_lift_speed_m_s below
+/// slow_lift_height_m and lift_speed_m_s above, never more than stops the gripper at the top;
+/// the speed follows it at the straight lift's acceleration (lift_speed_m_s / lift_ramp_s).
+std::vector<double> SlowStartHeights(const PickParams& p, double dt) {
+  const double h = p.lift_height_m;
+  const double a = p.lift_ramp_s > 0.0 ? p.lift_speed_m_s / p.lift_ramp_s
+                                       : std::numeric_limits<double>::infinity();
+  std::vector<double> heights;
+  double z = 0.0, v = 0.0;
+  const long max_steps = static_cast<long>(std::ceil(100.0 * h / p.slow_lift_speed_m_s / dt));
+  while (z < h && static_cast<long>(heights.size()) < max_steps) {
+    double wanted = z < p.slow_lift_height_m ? p.slow_lift_speed_m_s : p.lift_speed_m_s;
+    if (std::isfinite(a)) wanted = std::min(wanted, std::sqrt(2.0 * a * (h - z)));
+    v = std::isfinite(a) ? std::clamp(wanted, v - a * dt, v + a * dt) : wanted;
+    z = (h - z <= v * dt || h - z < 2.0 * a * dt * dt) ? h : z + v * dt;
+    heights.push_back(z);
+  }
+  if (heights.empty() || heights.back() < h) heights.push_back(h);
+  return heights;
+}
+
+/// Gripper height [m] above its start at every step of the lift and hold (step k at k x dt).
+std::vector<double> LiftHeights(const PickParams& p, double rate_hz) {
+  const double dt = 1.0 / rate_hz;
+  std::vector<double> heights;
+  if (p.motion == LiftMotion::kStraight) {
+    const double total_s = p.lift_ramp_s + p.lift_height_m / p.lift_speed_m_s + p.hold_s;
+    const auto steps = static_cast<long>(std::ceil(total_s * rate_hz));
+    for (long k = 1; k <= steps; ++k) heights.push_back(LiftProfile(k * dt, p));
+    return heights;
+  }
+  heights = SlowStartHeights(p, dt);
+  const auto hold_steps = static_cast<long>(std::ceil(p.hold_s * rate_hz));
+  heights.insert(heights.end(), static_cast<std::size_t>(hold_steps), p.lift_height_m);
+  return heights;
 }
 
 /// Unit direction [world] of the target's centreline segment nearest a world point.
@@ -302,9 +339,8 @@ GraspHold HoldOf(GripperType gripper, const PickParams& p, const Pose& T_world_g
 void RunLift(PickWorld& world, const PickParams& params, double rate_hz, const GraspHold& hold,
              RiseTracker& rises, PickResult* result) {
   const double dt = 1.0 / rate_hz;
-  const double total_s =
-      params.lift_ramp_s + params.lift_height_m / params.lift_speed_m_s + params.hold_s;
-  const auto steps = static_cast<long>(std::ceil(total_s * rate_hz));
+  const std::vector<double> heights = LiftHeights(params, rate_hz);
+  const auto steps = static_cast<long>(heights.size());
   // The grasp load is averaged over kSlipWindow_s: a contact impulse of one step (a tube
   // dropping onto the target) would otherwise read as tens of newtons.
   const int window = std::max(1, static_cast<int>(std::lround(kSlipWindow_s * rate_hz)));
@@ -312,7 +348,7 @@ void RunLift(PickWorld& world, const PickParams& params, double rate_hz, const G
   Vec3 force_sum = Vec3::Zero(), torque_sum = Vec3::Zero();
   for (long k = 1; k <= steps; ++k) {
     Vec3 force, torque;
-    world.Step(LiftProfile(k * dt, params), &force, &torque);
+    world.Step(heights[static_cast<std::size_t>(k - 1)], &force, &torque);
     rises.Observe([&world](int i) { return world.TubePose(i); });
     if (!world.Attached()) continue;
     result->peak_pivot_rad = std::max(result->peak_pivot_rad, world.PivotAngle());
@@ -348,6 +384,16 @@ const char* GripperTypeName(GripperType type) {
   return type == GripperType::kSuction ? "suction" : "two_finger";
 }
 
+LiftMotion ParseLiftMotion(const std::string& name, const std::string& where) {
+  if (name == "straight") return LiftMotion::kStraight;
+  if (name == "slow_start") return LiftMotion::kSlowStart;
+  throw InputError(where + ": unknown motion \"" + name + "\" (known: straight, slow_start)");
+}
+
+const char* LiftMotionName(LiftMotion motion) {
+  return motion == LiftMotion::kSlowStart ? "slow_start" : "straight";
+}
+
 const char* PickOutcomeName(PickOutcome outcome) {
   switch (outcome) {
     case PickOutcome::kSuccess:
@@ -379,6 +425,16 @@ void PickParams::Validate(const std::string& where) const {
   }
   if (!std::isfinite(hold_s) || hold_s < 0.0) {
     throw InputError(where + ".hold_s: must be finite and >= 0, got " + Num(hold_s));
+  }
+  positive(slow_lift_speed_m_s, "slow_lift_speed_m_s");
+  if (slow_lift_speed_m_s > lift_speed_m_s) {
+    throw InputError(where + ".slow_lift_speed_m_s: must be <= lift_speed_m_s, got " +
+                     Num(slow_lift_speed_m_s));
+  }
+  if (!std::isfinite(slow_lift_height_m) || slow_lift_height_m < 0.0 ||
+      slow_lift_height_m > lift_height_m) {
+    throw InputError(where + ".slow_lift_height_m: must be in [0, lift_height_m], got " +
+                     Num(slow_lift_height_m));
   }
   positive(max_surface_distance_m, "max_surface_distance_m");
   positive(disturbed_displacement_m, "disturbed_displacement_m");

@@ -481,6 +481,8 @@ void AddBenchCommand(CLI::App& app) {
                 "compare bin-clearing policies instead (docs/picking.md)");
   cmd->add_option("--policies", clear->policies, "with --clear: comma-separated grasp policies");
   cmd->add_option("--clear-specs", clear->specs, "with --clear: comma-separated specs");
+  cmd->add_option("--motions", clear->motions,
+                  "with --clear: comma-separated lift motions, straight and/or slow_start");
   cmd->callback([o, cmd, clear] {
     if (clear->enabled) {
       RunClearBenchCommand(*clear, cmd->count("--pipelines") ? o->pipelines : "organized",

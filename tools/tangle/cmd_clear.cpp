@@ -110,6 +110,9 @@ void RunClearBenchCommand(const ClearBenchFlags& flags, const std::string& pipel
   ClearBenchOptions o;
   o.policies = SplitCommas(flags.policies);
   o.pipelines = SplitCommas(pipelines);
+  o.motions = SplitCommas(flags.motions);
+  if (o.motions.empty()) throw InputError("--motions: no motion given");
+  for (const auto& m : o.motions) ParseLiftMotion(m, "--motions");
   o.seeds = seeds;
   o.base_seed = base_seed;
   if (seeds < 1) throw InputError("--scenes: must be >= 1, got " + std::to_string(seeds));
@@ -144,6 +147,7 @@ void AddClearCommand(CLI::App& app) {
     std::string spec = kDefaultSpec;
     std::string out;
     std::string seed;
+    std::string motion = "straight";
     int threads = 0;
     bool frames = false;
     ClearOptions clear;
@@ -159,6 +163,8 @@ void AddClearCommand(CLI::App& app) {
   cmd->add_option("--pipeline", opt->clear.pipeline, "perception pipeline (default: organized)");
   cmd->add_option("--gripper", opt->clear.gripper, "two_finger or suction (default: two_finger)");
   cmd->add_option("--max-picks", opt->clear.max_picks, "pick budget (default: 3 per tube)");
+  cmd->add_option("--motion", opt->motion,
+                  "how the gripper leaves the pile: straight or slow_start (default: straight)");
   cmd->add_option("--seed", opt->seed, "override the spec's seed");
   cmd->add_option("-j,--threads", opt->threads, "worker threads (default: all cores)");
   cmd->add_flag("--frames", opt->frames,
@@ -167,6 +173,7 @@ void AddClearCommand(CLI::App& app) {
     const std::filesystem::path spec_path = ResolveSpecPath(opt->spec);
     SceneSpec spec = ReadSceneSpec(spec_path);
     ApplyAndValidate(&spec, spec_path, opt->seed, "");
+    opt->clear.pick.motion = ParseLiftMotion(opt->motion, "--motion");
     opt->clear.Validate();
     if (opt->threads < 0) {
       throw InputError("--threads: must be >= 0, got " + std::to_string(opt->threads));

@@ -32,6 +32,7 @@ struct ClearBenchFlags {
   bool enabled = false;
   std::string policies = "highest,least_occluded,longest_free_stretch,random,oracle";
   std::string specs = "paper_bin_10,full_bin_30";
+  std::string motions = "straight";
 };
 void RunClearBenchCommand(const ClearBenchFlags& flags, const std::string& pipelines, int seeds,
                           std::uint64_t base_seed, const std::string& out);

@@ -18,10 +18,13 @@ struct ClearBenchOptions {
   std::vector<std::string> policies = {"highest", "oracle"};
   std::vector<std::string> pipelines = {"organized"};
   std::string gripper = "two_finger";
+  /// Lift motions (picking.h ParseLiftMotion); every policy is run with each, on the same piles.
+  std::vector<std::string> motions = {"straight"};
 };
 
 struct ClearBenchRow {
   std::string spec, policy, pipeline;
+  std::string motion = "straight";
   int bins = 0;   ///< seeds
   int tubes = 0;  ///< over all bins
   int picks = 0;

@@ -84,6 +84,7 @@ struct ClearResult {
   std::string spec_name;
   std::uint64_t seed = 0;
   std::string policy, pipeline, gripper;
+  std::string motion;  ///< LiftMotionName of the pick's motion
   int tube_count = 0;
   std::vector<PickRow> rows;
   int picks = 0;

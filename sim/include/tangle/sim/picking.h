@@ -31,6 +31,20 @@ struct Grasp {
   int expected_tube = -1;
 };
 
+/// How the gripper leaves the pile once it holds the tube.
+enum class LiftMotion {
+  /// Straight up at lift_speed_m_s from the start (ramps at both ends).
+  kStraight,
+  /// The first slow_lift_height_m at slow_lift_speed_m_s, then on at lift_speed_m_s: a tube
+  /// lying on the target that starts to slide off once the target tilts or rises clears it
+  /// before it is carried far (its rise while sliding scales with the lift speed).
+  kSlowStart,
+};
+
+/// "straight" | "slow_start"; throws InputError naming `where` and the value otherwise.
+LiftMotion ParseLiftMotion(const std::string& name, const std::string& where = "--motion");
+const char* LiftMotionName(LiftMotion motion);
+
 /// Pick parameters, SI units. Defaults: the pick model of docs/picking.md.
 struct PickParams {
   double lift_height_m = 0.30;   ///< [m] gripper travel upward
@@ -39,6 +53,10 @@ struct PickParams {
   /// start of the lift is no impulse: 0.2 m/s over 0.1 s is 2 m/s^2, 0.2 g of extra load.
   double lift_ramp_s = 0.10;
   double hold_s = 1.0;  ///< [s] held at the top before the outcome is read
+  LiftMotion motion = LiftMotion::kStraight;
+  /// kSlowStart: the gripper rises this far [m] at slow_lift_speed_m_s before it speeds up.
+  double slow_lift_height_m = 0.03;
+  double slow_lift_speed_m_s = 0.02;  ///< [m/s]
   /// [m] a grasp point farther than this from every tube surface is `missed`.
   double max_surface_distance_m = 0.005;
   /// [m] another tube one of whose centreline nodes the lift raised this far (at a moment its
