@@ -5,7 +5,10 @@
 // stderr. A development tool, never a test.
 // With a fifth argument, every cycle's perceived tubes go to that CSV file with their features
 // (occlusion, depth order at crossings, length, height) and the truth of the tube each lies on.
-// Usage: tangle_pick_audit POLICY [first seed (default 1)] [seeds (default 10)] [spec] [features]
+// A sixth argument names the lift motion (picking.h ParseLiftMotion; default straight), used for
+// the clearing's picks and the truth's lift tests alike.
+// Usage: tangle_pick_audit POLICY [first seed (default 1)] [seeds (default 10)] [spec] [features
+// or -] [motion]
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -317,7 +320,9 @@ void AuditFailedPick(const tangle::CycleView& v, const tangle::EntanglementTruth
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: tangle_pick_audit POLICY [first_seed] [seeds] [spec]\n");
+    std::fprintf(
+        stderr,
+        "usage: tangle_pick_audit POLICY [first_seed] [seeds] [spec] [features|-] [motion]\n");
     return 2;
   }
   tangle::ClearOptions options;
@@ -331,7 +336,9 @@ int main(int argc, char** argv) {
       "seed,pick,outcome,tubes,target,target_occlusion,target_free,covered_by,free_tubes,"
       "first_free_rank,grasp_from_centre_m,riser,riser_how,riser_on_top_in_truth,riser_carried,"
       "grasp_to_riser_contact_m,grasp_side,ranking\n");
-  std::FILE* features = argc > 5 ? std::fopen(argv[5], "w") : nullptr;
+  if (argc > 6) options.pick.motion = tangle::ParseLiftMotion(argv[6], "motion");
+  std::FILE* features =
+      argc > 5 && std::string(argv[5]) != "-" ? std::fopen(argv[5], "w") : nullptr;
   if (features != nullptr) {
     std::fprintf(features,
                  "seed,pick,tube,rank,pile,free,occlusion,length_m,cylinders,under,over,top_m,"

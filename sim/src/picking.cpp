@@ -231,40 +231,55 @@ double LiftProfile(double t, const PickParams& p) {
   return h - 0.5 * a * left * left;
 }
 
-/// The slow start's heights [m], one per step: the speed wanted is slow_lift_speed_m_s below
-/// slow_lift_height_m and lift_speed_m_s above, never more than stops the gripper at the top;
-/// the speed follows it at the straight lift's acceleration (lift_speed_m_s / lift_ramp_s).
-std::vector<double> SlowStartHeights(const PickParams& p, double dt) {
-  const double h = p.lift_height_m;
-  const double a = p.lift_ramp_s > 0.0 ? p.lift_speed_m_s / p.lift_ramp_s
-                                       : std::numeric_limits<double>::infinity();
-  std::vector<double> heights;
-  double z = 0.0, v = 0.0;
-  const long max_steps = static_cast<long>(std::ceil(100.0 * h / p.slow_lift_speed_m_s / dt));
-  while (z < h && static_cast<long>(heights.size()) < max_steps) {
-    double wanted = z < p.slow_lift_height_m ? p.slow_lift_speed_m_s : p.lift_speed_m_s;
-    if (std::isfinite(a)) wanted = std::min(wanted, std::sqrt(2.0 * a * (h - z)));
-    v = std::isfinite(a) ? std::clamp(wanted, v - a * dt, v + a * dt) : wanted;
-    z = (h - z <= v * dt || h - z < 2.0 * a * dt * dt) ? h : z + v * dt;
-    heights.push_back(z);
+/// The slow start's phases: up to the slow speed, slow until slow_lift_height_m, up to the cruise
+/// speed, cruise, stop; every change of speed at the straight lift's acceleration
+/// (lift_speed_m_s over lift_ramp_s). Times [s] from the start and heights [m] at their ends.
+struct SlowStartPhases {
+  double t_slow = 0.0, t_fast = 0.0, t_cruise = 0.0, t_top = 0.0;  ///< end times
+  double z_slow = 0.0, z_fast = 0.0;                               ///< heights at t_slow, t_fast
+};
+
+SlowStartPhases PhasesOf(const PickParams& p) {
+  const double v0 = p.slow_lift_speed_m_s, v = p.lift_speed_m_s, r = p.lift_ramp_s;
+  const double t0 = r * v0 / v, t1 = r * (v - v0) / v;  // the two speed-ups
+  SlowStartPhases ph;
+  ph.z_slow = std::max(p.slow_lift_height_m, 0.5 * v0 * t0);
+  ph.t_slow = t0 + (ph.z_slow - 0.5 * v0 * t0) / v0;
+  ph.t_fast = ph.t_slow + t1;
+  ph.z_fast = ph.z_slow + 0.5 * (v0 + v) * t1;
+  ph.t_cruise = ph.t_fast + std::max(0.0, p.lift_height_m - 0.5 * v * r - ph.z_fast) / v;
+  ph.t_top = ph.t_cruise + r;
+  return ph;
+}
+
+/// Gripper height [m] above its start at time t of the slow start (PhasesOf).
+double SlowStartProfile(double t, const PickParams& p) {
+  const double v0 = p.slow_lift_speed_m_s, v = p.lift_speed_m_s, r = p.lift_ramp_s;
+  const SlowStartPhases ph = PhasesOf(p);
+  const double t0 = r * v0 / v;
+  if (t <= 0.0) return 0.0;
+  if (t >= ph.t_top) return p.lift_height_m;
+  if (t < t0) return 0.5 * (v / r) * t * t;
+  if (t <= ph.t_slow) return 0.5 * v0 * t0 + v0 * (t - t0);
+  if (t < ph.t_fast) {
+    const double u = t - ph.t_slow;
+    return ph.z_slow + v0 * u + 0.5 * (v / r) * u * u;
   }
-  if (heights.empty() || heights.back() < h) heights.push_back(h);
-  return heights;
+  if (t <= ph.t_cruise) return ph.z_fast + v * (t - ph.t_fast);
+  const double left = ph.t_top - t;
+  return p.lift_height_m - 0.5 * (v / r) * left * left;
 }
 
 /// Gripper height [m] above its start at every step of the lift and hold (step k at k x dt).
 std::vector<double> LiftHeights(const PickParams& p, double rate_hz) {
   const double dt = 1.0 / rate_hz;
+  const bool slow = p.motion == LiftMotion::kSlowStart;
+  const double lift_s =
+      slow ? PhasesOf(p).t_top : p.lift_ramp_s + p.lift_height_m / p.lift_speed_m_s;
+  const auto steps = static_cast<long>(std::ceil((lift_s + p.hold_s) * rate_hz));
   std::vector<double> heights;
-  if (p.motion == LiftMotion::kStraight) {
-    const double total_s = p.lift_ramp_s + p.lift_height_m / p.lift_speed_m_s + p.hold_s;
-    const auto steps = static_cast<long>(std::ceil(total_s * rate_hz));
-    for (long k = 1; k <= steps; ++k) heights.push_back(LiftProfile(k * dt, p));
-    return heights;
-  }
-  heights = SlowStartHeights(p, dt);
-  const auto hold_steps = static_cast<long>(std::ceil(p.hold_s * rate_hz));
-  heights.insert(heights.end(), static_cast<std::size_t>(hold_steps), p.lift_height_m);
+  for (long k = 1; k <= steps; ++k)
+    heights.push_back(slow ? SlowStartProfile(k * dt, p) : LiftProfile(k * dt, p));
   return heights;
 }
 
@@ -431,9 +446,14 @@ void PickParams::Validate(const std::string& where) const {
     throw InputError(where + ".slow_lift_speed_m_s: must be <= lift_speed_m_s, got " +
                      Num(slow_lift_speed_m_s));
   }
+  // Room above the slow stretch for the speed-up to the cruise speed and the stop at the top.
+  const double v0 = slow_lift_speed_m_s, v = lift_speed_m_s;
+  const double ramps_m = 0.5 * (v0 + v) * lift_ramp_s * (v - v0) / v + 0.5 * v * lift_ramp_s;
   if (!std::isfinite(slow_lift_height_m) || slow_lift_height_m < 0.0 ||
-      slow_lift_height_m > lift_height_m) {
-    throw InputError(where + ".slow_lift_height_m: must be in [0, lift_height_m], got " +
+      slow_lift_height_m + ramps_m > lift_height_m) {
+    throw InputError(where +
+                     ".slow_lift_height_m: must be >= 0 and leave room for the ramps below "
+                     "lift_height_m, got " +
                      Num(slow_lift_height_m));
   }
   positive(max_surface_distance_m, "max_surface_distance_m");

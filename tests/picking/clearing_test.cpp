@@ -223,14 +223,38 @@ TEST(ClearingCli, BenchWritesItsTableAndPlot) {
     EXPECT_NE(e.path().filename().string().front(), '.') << e.path();  // no temporary left
 }
 
+TEST(ClearingCli, BenchComparesLiftMotionsOnTheSamePiles) {
+  test::TempDir dir;
+  const auto r = test::RunCli(
+      "bench --clear --clear-specs paper_bin_1 --scenes 1 --seed 3 --policies centred "
+      "--motions straight,slow_start -o '" +
+          (dir / "b").string() + "'",
+      dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string csv = test::Slurp(dir / "b" / "clear_bench.csv");
+  EXPECT_EQ(test::LineCount(csv), 3) << csv;  // header and one row per motion
+  // One tube alone in the bin comes out with either motion.
+  EXPECT_NE(csv.find("\npaper_bin_1,centred,organized,1,1,1,1,0,1,1,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",straight\n"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",slow_start\n"), std::string::npos) << csv;
+  EXPECT_NE(test::Slurp(dir / "b" / "clear_bench.md").find("| centred | slow_start |"),
+            std::string::npos);
+  const auto bad =
+      test::RunCli("bench --clear --clear-specs paper_bin_1 --scenes 1 --motions jerk -o '" +
+                       (dir / "c").string() + "'",
+                   dir.path());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("\"jerk\""), std::string::npos) << bad.err;
+}
+
 TEST(ClearingCli, UnknownPolicyOrGripperExitsTwoNamingIt) {
   test::TempDir dir;
   struct Case {
     std::string flags, named;
   };
-  for (const Case& c :
-       {Case{"--policy greedy", "\"greedy\""}, Case{"--gripper vacuum", "\"vacuum\""},
-        Case{"--pipeline magic", "magic"}, Case{"--max-picks -2", "--max-picks"}}) {
+  for (const Case& c : {Case{"--policy greedy", "\"greedy\""},
+                        Case{"--gripper vacuum", "\"vacuum\""}, Case{"--pipeline magic", "magic"},
+                        Case{"--max-picks -2", "--max-picks"}, Case{"--motion jerk", "\"jerk\""}}) {
     const auto r = test::RunCli("clear paper_bin_1 -o '" + (dir / "out").string() + "' " + c.flags,
                                 dir.path());
     EXPECT_EQ(r.exit_code, 2) << c.flags;

@@ -211,6 +211,32 @@ TEST(Picking, ASuctionCupHeldOffCentrePeelsOff) {
   EXPECT_EQ(r.peak_pivot_rad, 0.0);
 }
 
+TEST(Picking, TheSlowStartLiftsTheFirstCentimetresSlowlyAndStillPicksALoneTube) {
+  Bin bin;
+  const std::vector<TubeTruth> pile = Settled(1, 7, &bin);
+  PickParams slow;
+  slow.motion = LiftMotion::kSlowStart;
+  const PickResult r = SimulatePick(pile, bin, PhysicsParams{}, TopGrasp(pile, 0), slow);
+  EXPECT_EQ(r.outcome, PickOutcome::kSuccess) << PickOutcomeName(r.outcome);
+  EXPECT_EQ(r.lifted, std::vector<int>{0});
+  const double rise =
+      (r.T_world_tube_after[0].translation() - pile[0].T_world_tube.translation()).z();
+  EXPECT_NEAR(rise, slow.lift_height_m, 0.01);
+  // Time of the profile: the slow stretch and the rest at their speeds, plus what each change
+  // of speed at the ramp's acceleration a = v / ramp costs over moving at the new speed
+  // throughout: dv^2 / (2 a v_new) speeding up, v / (2 a) stopping at the top.
+  const double a = slow.lift_speed_m_s / slow.lift_ramp_s;
+  const double v0 = slow.slow_lift_speed_m_s, v = slow.lift_speed_m_s;
+  const double expected_s = slow.slow_lift_height_m / v0 +
+                            (slow.lift_height_m - slow.slow_lift_height_m) / v + v0 / (2.0 * a) +
+                            (v - v0) * (v - v0) / (2.0 * a * v) + v / (2.0 * a) + slow.hold_s;
+  // The last step ends at or after the hold's end: one step of 1/240 s.
+  constexpr double kProfileStepsTolerance_s = 1.0 / 240.0;
+  EXPECT_NEAR(r.simulated_s, expected_s, kProfileStepsTolerance_s);
+  EXPECT_EQ(ParseLiftMotion("slow_start"), LiftMotion::kSlowStart);
+  EXPECT_STREQ(LiftMotionName(LiftMotion::kStraight), "straight");
+}
+
 TEST(Picking, Deterministic) {
   Bin bin;
   const std::vector<TubeTruth> pile = Settled(5, 11, &bin);
@@ -274,6 +300,13 @@ TEST(Picking, BadInputs) {
   EXPECT_THROW(p.Validate(), InputError);
   p = PickParams{};
   p.grip_force_n = -1.0;
+  EXPECT_THROW(p.Validate(), InputError);
+  EXPECT_THROW(ParseLiftMotion("fast"), InputError);
+  p = PickParams{};
+  p.slow_lift_speed_m_s = 2.0 * p.lift_speed_m_s;  // a slow start faster than the lift
+  EXPECT_THROW(p.Validate(), InputError);
+  p = PickParams{};
+  p.slow_lift_height_m = 2.0 * p.lift_height_m;
   EXPECT_THROW(p.Validate(), InputError);
   Grasp g;
   g.point_world.x() = std::nan("");
