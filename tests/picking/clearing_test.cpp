@@ -156,17 +156,21 @@ TEST(Clearing, BadOptionsNameThemselves) {
 }
 
 TEST(ClearingCli, SameBytesForOneAndTwoThreads) {
-  test::TempDir dir;
-  const std::string base = "clear paper_bin_5 --policy random --max-picks 3 -o ";
-  const auto a = test::RunCli(base + "'" + (dir / "t1").string() + "' --threads 1", dir.path());
-  ASSERT_EQ(a.exit_code, 0) << a.err;
-  const auto b = test::RunCli(base + "'" + (dir / "t2").string() + "' --threads 2", dir.path());
-  ASSERT_EQ(b.exit_code, 0) << b.err;
-  const std::string ja = test::Slurp(dir / "t1" / "clear.json");
-  ASSERT_FALSE(ja.empty());
-  EXPECT_EQ(ja, test::Slurp(dir / "t2" / "clear.json"));
-  EXPECT_TRUE(std::filesystem::exists(dir / "t1" / "clear_times.json"));
-  EXPECT_NE(a.out.find("picks 3"), std::string::npos) << a.out;
+  for (const std::string motion : {"straight", "slow_start"}) {
+    test::TempDir dir;
+    const std::string base =
+        "clear paper_bin_5 --policy random --max-picks 3 --motion " + motion + " -o ";
+    const auto a = test::RunCli(base + "'" + (dir / "t1").string() + "' --threads 1", dir.path());
+    ASSERT_EQ(a.exit_code, 0) << a.err;
+    const auto b = test::RunCli(base + "'" + (dir / "t2").string() + "' --threads 2", dir.path());
+    ASSERT_EQ(b.exit_code, 0) << b.err;
+    const std::string ja = test::Slurp(dir / "t1" / "clear.json");
+    ASSERT_FALSE(ja.empty());
+    EXPECT_EQ(ja, test::Slurp(dir / "t2" / "clear.json")) << motion;
+    EXPECT_NE(ja.find("\"motion\": \"" + motion + "\""), std::string::npos) << ja.substr(0, 300);
+    EXPECT_TRUE(std::filesystem::exists(dir / "t1" / "clear_times.json"));
+    EXPECT_NE(a.out.find("picks 3"), std::string::npos) << a.out;
+  }
 }
 
 TEST(ClearingCli, FramesWritesTheDepthAndCloudOfEveryCycle) {

@@ -7,7 +7,7 @@
 // with 2 cores a stage takes between CPU / 2 and CPU of wall time. "build" is the part of render
 // spent building and committing the sensor's scene (over the cycles that built one; the others
 // kept the previous cycle's, the pile being unchanged), "frame" the rest of render.
-// Usage: clear_bench [seeds (default 5)] [policy] [spec] [first seed (default 1)]
+// Usage: clear_bench [seeds (default 5)] [policy] [spec] [first seed (default 1)] [motion]
 #include <time.h>
 
 #include <algorithm>
@@ -49,10 +49,12 @@ int main(int argc, char** argv) {
   if (argc > 2) options.policy = argv[2];
   const std::string spec_name = argc > 3 ? argv[3] : "paper_bin_10";
   const int first_seed = argc > 4 ? std::atoi(argv[4]) : 1;
+  if (argc > 5) options.pick.motion = tangle::ParseLiftMotion(argv[5], "motion");
   const tangle::SceneSpec base =
       tangle::ReadSceneSpec(tangle::DataDir() / "specs" / (spec_name + ".json"));
-  std::printf("clear %s, policy %s, pipeline %s, seeds %d..%d (times in s)\n", spec_name.c_str(),
-              options.policy.c_str(), options.pipeline.c_str(), first_seed, first_seed + seeds - 1);
+  std::printf("clear %s, policy %s, pipeline %s, motion %s, seeds %d..%d (times in s)\n",
+              spec_name.c_str(), options.policy.c_str(), options.pipeline.c_str(),
+              tangle::LiftMotionName(options.pick.motion), first_seed, first_seed + seeds - 1);
   std::vector<Stage> stages = {
       {"cycle", [](const tangle::CycleTimes& t) { return t.cycle_s; }, {}, {}},
       {"render", [](const tangle::CycleTimes& t) { return t.render_s; }, {}, {}},
