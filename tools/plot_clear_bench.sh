@@ -1,6 +1,6 @@
 #!/bin/sh
 # The plot of a `tangle bench --clear` folder: per row of clear_bench.csv (spec, policy,
-# pipeline) the single-tube success rate, the fraction of tubes cleared and the entangled-pick
+# pipeline, motion) the single-tube success rate, the fraction of tubes cleared and the entangled-pick
 # rate side by side with the issue's goals (success >= 0.8, clearance >= 0.9) as dashed lines,
 # and beside it what every pick of the row ended as (success, entangled, dropped, missed /
 # wrong tube / no grasp) as stacked bars; a caption saying what was run.
@@ -14,7 +14,8 @@ command -v gnuplot >/dev/null || { echo "plot_clear_bench.sh: gnuplot is not ins
 
 # Columns of clear_bench.csv (ClearBenchCsv): 1 spec, 2 policy, 3 pipeline, 6 picks,
 # 7 successful, 8 entangled, 11 success_rate, 13 entangled_rate, 14 clearance, 17 dropped,
-# 18 missed, 19 wrong tube, 20 no grasp. The label names the spec only when there are several.
+# 18 missed, 19 wrong tube, 20 no grasp, 22 motion. The label names the spec only when there are
+# several, and the motion when it is not the straight lift.
 data="$dir/.clear_bench.dat.$$"
 out="$dir/clear_bench.png"
 tmp="$dir/.clear_bench.png.tmp.$$"

@@ -90,10 +90,12 @@ void PlotClearBench(const ClearBenchOptions& o, const std::string& out) {
   for (const auto& s : o.specs) specs += (specs.empty() ? "" : ",") + s.name;
   for (const auto& p : o.policies) policies += (policies.empty() ? "" : ",") + p;
   for (const auto& p : o.pipelines) pipelines += (pipelines.empty() ? "" : ",") + p;
+  std::string motions;
+  for (const auto& m : o.motions) motions += (motions.empty() ? "" : ",") + m;
   std::string caption = specs + ", seeds " + std::to_string(o.base_seed) + "-" +
                         std::to_string(o.base_seed + static_cast<std::uint64_t>(o.seeds) - 1) +
                         ", policies " + policies + ", pipelines " + pipelines + ", gripper " +
-                        o.gripper + "; " + MachineAndDate();
+                        o.gripper + ", motions " + motions + "; " + MachineAndDate();
   caption.erase(std::remove(caption.begin(), caption.end(), '\''), caption.end());
   const std::filesystem::path script = DataDir() / "scripts" / "plot_clear_bench.sh";
   const std::string cmd = "sh '" + script.string() + "' '" + out + "' '" + caption + "'";
