@@ -216,7 +216,7 @@ double LargestNodeMotion(const TubeTruth& tube, const Pose& T_after) {
   return moved;
 }
 
-/// Gripper height [m] above its start at time t of the lift profile: accelerate over ramp,
+/// Gripper height [m] above its start at time t of the straight lift: accelerate over ramp,
 /// cruise, decelerate over ramp, reaching `height` at ramp + height / speed.
 double LiftProfile(double t, const PickParams& p) {
   const double v = p.lift_speed_m_s, r = p.lift_ramp_s, h = p.lift_height_m;
@@ -229,6 +229,58 @@ double LiftProfile(double t, const PickParams& p) {
   if (t <= total - r) return 0.5 * v * r + v * (t - r);
   const double left = total - t;
   return h - 0.5 * a * left * left;
+}
+
+/// The slow start's phases: up to the slow speed, slow until slow_lift_height_m, up to the cruise
+/// speed, cruise, stop; every change of speed at the straight lift's acceleration
+/// (lift_speed_m_s over lift_ramp_s). Times [s] from the start and heights [m] at their ends.
+struct SlowStartPhases {
+  double t_slow = 0.0, t_fast = 0.0, t_cruise = 0.0, t_top = 0.0;  ///< end times
+  double z_slow = 0.0, z_fast = 0.0;                               ///< heights at t_slow, t_fast
+};
+
+SlowStartPhases PhasesOf(const PickParams& p) {
+  const double v0 = p.slow_lift_speed_m_s, v = p.lift_speed_m_s, r = p.lift_ramp_s;
+  const double t0 = r * v0 / v, t1 = r * (v - v0) / v;  // the two speed-ups
+  SlowStartPhases ph;
+  ph.z_slow = std::max(p.slow_lift_height_m, 0.5 * v0 * t0);
+  ph.t_slow = t0 + (ph.z_slow - 0.5 * v0 * t0) / v0;
+  ph.t_fast = ph.t_slow + t1;
+  ph.z_fast = ph.z_slow + 0.5 * (v0 + v) * t1;
+  ph.t_cruise = ph.t_fast + std::max(0.0, p.lift_height_m - 0.5 * v * r - ph.z_fast) / v;
+  ph.t_top = ph.t_cruise + r;
+  return ph;
+}
+
+/// Gripper height [m] above its start at time t of the slow start (PhasesOf).
+double SlowStartProfile(double t, const PickParams& p) {
+  const double v0 = p.slow_lift_speed_m_s, v = p.lift_speed_m_s, r = p.lift_ramp_s;
+  const SlowStartPhases ph = PhasesOf(p);
+  const double t0 = r * v0 / v;
+  if (t <= 0.0) return 0.0;
+  if (t >= ph.t_top) return p.lift_height_m;
+  if (t < t0) return 0.5 * (v / r) * t * t;
+  if (t <= ph.t_slow) return 0.5 * v0 * t0 + v0 * (t - t0);
+  if (t < ph.t_fast) {
+    const double u = t - ph.t_slow;
+    return ph.z_slow + v0 * u + 0.5 * (v / r) * u * u;
+  }
+  if (t <= ph.t_cruise) return ph.z_fast + v * (t - ph.t_fast);
+  const double left = ph.t_top - t;
+  return p.lift_height_m - 0.5 * (v / r) * left * left;
+}
+
+/// Gripper height [m] above its start at every step of the lift and hold (step k at k x dt).
+std::vector<double> LiftHeights(const PickParams& p, double rate_hz) {
+  const double dt = 1.0 / rate_hz;
+  const bool slow = p.motion == LiftMotion::kSlowStart;
+  const double lift_s =
+      slow ? PhasesOf(p).t_top : p.lift_ramp_s + p.lift_height_m / p.lift_speed_m_s;
+  const auto steps = static_cast<long>(std::ceil((lift_s + p.hold_s) * rate_hz));
+  std::vector<double> heights;
+  for (long k = 1; k <= steps; ++k)
+    heights.push_back(slow ? SlowStartProfile(k * dt, p) : LiftProfile(k * dt, p));
+  return heights;
 }
 
 /// Unit direction [world] of the target's centreline segment nearest a world point.
@@ -302,9 +354,8 @@ GraspHold HoldOf(GripperType gripper, const PickParams& p, const Pose& T_world_g
 void RunLift(PickWorld& world, const PickParams& params, double rate_hz, const GraspHold& hold,
              RiseTracker& rises, PickResult* result) {
   const double dt = 1.0 / rate_hz;
-  const double total_s =
-      params.lift_ramp_s + params.lift_height_m / params.lift_speed_m_s + params.hold_s;
-  const auto steps = static_cast<long>(std::ceil(total_s * rate_hz));
+  const std::vector<double> heights = LiftHeights(params, rate_hz);
+  const auto steps = static_cast<long>(heights.size());
   // The grasp load is averaged over kSlipWindow_s: a contact impulse of one step (a tube
   // dropping onto the target) would otherwise read as tens of newtons.
   const int window = std::max(1, static_cast<int>(std::lround(kSlipWindow_s * rate_hz)));
@@ -312,7 +363,7 @@ void RunLift(PickWorld& world, const PickParams& params, double rate_hz, const G
   Vec3 force_sum = Vec3::Zero(), torque_sum = Vec3::Zero();
   for (long k = 1; k <= steps; ++k) {
     Vec3 force, torque;
-    world.Step(LiftProfile(k * dt, params), &force, &torque);
+    world.Step(heights[static_cast<std::size_t>(k - 1)], &force, &torque);
     rises.Observe([&world](int i) { return world.TubePose(i); });
     if (!world.Attached()) continue;
     result->peak_pivot_rad = std::max(result->peak_pivot_rad, world.PivotAngle());
@@ -348,6 +399,16 @@ const char* GripperTypeName(GripperType type) {
   return type == GripperType::kSuction ? "suction" : "two_finger";
 }
 
+LiftMotion ParseLiftMotion(const std::string& name, const std::string& where) {
+  if (name == "straight") return LiftMotion::kStraight;
+  if (name == "slow_start") return LiftMotion::kSlowStart;
+  throw InputError(where + ": unknown motion \"" + name + "\" (known: straight, slow_start)");
+}
+
+const char* LiftMotionName(LiftMotion motion) {
+  return motion == LiftMotion::kSlowStart ? "slow_start" : "straight";
+}
+
 const char* PickOutcomeName(PickOutcome outcome) {
   switch (outcome) {
     case PickOutcome::kSuccess:
@@ -379,6 +440,21 @@ void PickParams::Validate(const std::string& where) const {
   }
   if (!std::isfinite(hold_s) || hold_s < 0.0) {
     throw InputError(where + ".hold_s: must be finite and >= 0, got " + Num(hold_s));
+  }
+  positive(slow_lift_speed_m_s, "slow_lift_speed_m_s");
+  if (slow_lift_speed_m_s > lift_speed_m_s) {
+    throw InputError(where + ".slow_lift_speed_m_s: must be <= lift_speed_m_s, got " +
+                     Num(slow_lift_speed_m_s));
+  }
+  // Room above the slow stretch for the speed-up to the cruise speed and the stop at the top.
+  const double v0 = slow_lift_speed_m_s, v = lift_speed_m_s;
+  const double ramps_m = 0.5 * (v0 + v) * lift_ramp_s * (v - v0) / v + 0.5 * v * lift_ramp_s;
+  if (!std::isfinite(slow_lift_height_m) || slow_lift_height_m < 0.0 ||
+      slow_lift_height_m + ramps_m > lift_height_m) {
+    throw InputError(where +
+                     ".slow_lift_height_m: must be >= 0 and leave room for the ramps below "
+                     "lift_height_m, got " +
+                     Num(slow_lift_height_m));
   }
   positive(max_surface_distance_m, "max_surface_distance_m");
   positive(disturbed_displacement_m, "disturbed_displacement_m");

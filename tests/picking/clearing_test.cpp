@@ -156,17 +156,21 @@ TEST(Clearing, BadOptionsNameThemselves) {
 }
 
 TEST(ClearingCli, SameBytesForOneAndTwoThreads) {
-  test::TempDir dir;
-  const std::string base = "clear paper_bin_5 --policy random --max-picks 3 -o ";
-  const auto a = test::RunCli(base + "'" + (dir / "t1").string() + "' --threads 1", dir.path());
-  ASSERT_EQ(a.exit_code, 0) << a.err;
-  const auto b = test::RunCli(base + "'" + (dir / "t2").string() + "' --threads 2", dir.path());
-  ASSERT_EQ(b.exit_code, 0) << b.err;
-  const std::string ja = test::Slurp(dir / "t1" / "clear.json");
-  ASSERT_FALSE(ja.empty());
-  EXPECT_EQ(ja, test::Slurp(dir / "t2" / "clear.json"));
-  EXPECT_TRUE(std::filesystem::exists(dir / "t1" / "clear_times.json"));
-  EXPECT_NE(a.out.find("picks 3"), std::string::npos) << a.out;
+  for (const std::string motion : {"straight", "slow_start"}) {
+    test::TempDir dir;
+    const std::string base =
+        "clear paper_bin_5 --policy random --max-picks 3 --motion " + motion + " -o ";
+    const auto a = test::RunCli(base + "'" + (dir / "t1").string() + "' --threads 1", dir.path());
+    ASSERT_EQ(a.exit_code, 0) << a.err;
+    const auto b = test::RunCli(base + "'" + (dir / "t2").string() + "' --threads 2", dir.path());
+    ASSERT_EQ(b.exit_code, 0) << b.err;
+    const std::string ja = test::Slurp(dir / "t1" / "clear.json");
+    ASSERT_FALSE(ja.empty());
+    EXPECT_EQ(ja, test::Slurp(dir / "t2" / "clear.json")) << motion;
+    EXPECT_NE(ja.find("\"motion\": \"" + motion + "\""), std::string::npos) << ja.substr(0, 300);
+    EXPECT_TRUE(std::filesystem::exists(dir / "t1" / "clear_times.json"));
+    EXPECT_NE(a.out.find("picks 3"), std::string::npos) << a.out;
+  }
 }
 
 TEST(ClearingCli, FramesWritesTheDepthAndCloudOfEveryCycle) {
@@ -223,14 +227,38 @@ TEST(ClearingCli, BenchWritesItsTableAndPlot) {
     EXPECT_NE(e.path().filename().string().front(), '.') << e.path();  // no temporary left
 }
 
+TEST(ClearingCli, BenchComparesLiftMotionsOnTheSamePiles) {
+  test::TempDir dir;
+  const auto r = test::RunCli(
+      "bench --clear --clear-specs paper_bin_1 --scenes 1 --seed 3 --policies centred "
+      "--motions straight,slow_start -o '" +
+          (dir / "b").string() + "'",
+      dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string csv = test::Slurp(dir / "b" / "clear_bench.csv");
+  EXPECT_EQ(test::LineCount(csv), 3) << csv;  // header and one row per motion
+  // One tube alone in the bin comes out with either motion.
+  EXPECT_NE(csv.find("\npaper_bin_1,centred,organized,1,1,1,1,0,1,1,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",straight\n"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",slow_start\n"), std::string::npos) << csv;
+  EXPECT_NE(test::Slurp(dir / "b" / "clear_bench.md").find("| centred | slow_start |"),
+            std::string::npos);
+  const auto bad =
+      test::RunCli("bench --clear --clear-specs paper_bin_1 --scenes 1 --motions jerk -o '" +
+                       (dir / "c").string() + "'",
+                   dir.path());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("\"jerk\""), std::string::npos) << bad.err;
+}
+
 TEST(ClearingCli, UnknownPolicyOrGripperExitsTwoNamingIt) {
   test::TempDir dir;
   struct Case {
     std::string flags, named;
   };
-  for (const Case& c :
-       {Case{"--policy greedy", "\"greedy\""}, Case{"--gripper vacuum", "\"vacuum\""},
-        Case{"--pipeline magic", "magic"}, Case{"--max-picks -2", "--max-picks"}}) {
+  for (const Case& c : {Case{"--policy greedy", "\"greedy\""},
+                        Case{"--gripper vacuum", "\"vacuum\""}, Case{"--pipeline magic", "magic"},
+                        Case{"--max-picks -2", "--max-picks"}, Case{"--motion jerk", "\"jerk\""}}) {
     const auto r = test::RunCli("clear paper_bin_1 -o '" + (dir / "out").string() + "' " + c.flags,
                                 dir.path());
     EXPECT_EQ(r.exit_code, 2) << c.flags;
