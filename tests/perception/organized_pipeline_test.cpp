@@ -430,6 +430,28 @@ TEST(OrganizedBridges, GapsAreFilledAlongTheBendAndOnlyThere) {
   OrganizedJoiningParams off = params;
   off.bridge_max_gap_m = 0;
   EXPECT_TRUE(BridgeGap(cyl({0, 0, 0}, {0.1, 0, 0}), cyl({0.13, 0, 0}, {0.3, 0, 0}), off).empty());
+  // Long gaps (here 12 cm) only with bridge_straight_max_gap_m, and only where each end lies
+  // within bridge_straight_offset_m of the other piece's axis line: collinear axes (0 mm) are
+  // bridged, axes turned 10° towards each other (ends 22 sin 10° = 3.8 cm off) are not, nor
+  // axes 1 cm apart side by side.
+  OrganizedJoiningParams straight_long = params;
+  straight_long.bridge_straight_max_gap_m = 0.2;
+  const Cylinder left = cyl({0, 0, 0}, {0.1, 0, 0});
+  EXPECT_TRUE(BridgeGap(left, cyl({0.22, 0, 0}, {0.4, 0, 0}), params).empty());
+  const auto long_bridge = BridgeGap(left, cyl({0.22, 0, 0}, {0.4, 0, 0}), straight_long);
+  ASSERT_FALSE(long_bridge.empty());
+  double long_length = 0;
+  for (const Cylinder& c : long_bridge) long_length += c.length_m;
+  EXPECT_NEAR(long_length, 0.12, 1e-9);
+  const double tilt = 10.0 * kPi / 180.0;
+  const Vec3 up(std::cos(tilt), std::sin(tilt), 0), down(std::cos(tilt), -std::sin(tilt), 0);
+  const Vec3 far_start(0.22, 0, 0);
+  EXPECT_TRUE(
+      BridgeGap(cyl(-0.1 * up, Vec3::Zero()), cyl(far_start, far_start + 0.1 * down), straight_long)
+          .empty());
+  EXPECT_TRUE(BridgeGap(left, cyl({0.22, 0.01, 0}, {0.4, 0.01, 0}), straight_long).empty());
+  EXPECT_TRUE(
+      BridgeGap(left, cyl({0.35, 0, 0}, {0.5, 0, 0}), straight_long).empty());  // beyond 20 cm
 }
 
 TEST(OrganizedPipeline, StraightTubeBecomesOneTubeWithAllItsPoints) {

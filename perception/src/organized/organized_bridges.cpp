@@ -16,12 +16,20 @@ std::vector<Cylinder> BridgeGap(const Cylinder& from, const Cylinder& to,
   const Vec3 a = from.end1, b = to.end0;
   const Vec3 gap = b - a;
   const double length = gap.norm();
-  if (params.bridge_max_gap_m <= 0 || length < params.bridge_min_gap_m ||
-      length > params.bridge_max_gap_m) {
-    return pieces;
-  }
+  if (params.bridge_max_gap_m <= 0 || length < params.bridge_min_gap_m) return pieces;
+  const bool long_gap = length > params.bridge_max_gap_m;
+  if (long_gap && !(length <= params.bridge_straight_max_gap_m)) return pieces;
   // Both axes must point into the gap: overlapping or back-to-back ends are no bend.
   if (!(from.axis.dot(gap) > 0) || !(to.axis.dot(gap) > 0)) return pieces;
+  // A long gap only when it is straight: each end on the other piece's axis line.
+  auto off_axis = [](const Vec3& p, const Cylinder& c) {
+    const Vec3 d = p - c.centre;
+    return (d - d.dot(c.axis) * c.axis).norm();
+  };
+  if (long_gap && !(off_axis(b, from) <= params.bridge_straight_offset_m &&
+                    off_axis(a, to) <= params.bridge_straight_offset_m)) {
+    return pieces;
+  }
   // Hermite basis with tangents m0 = m1 = |gap| * axis.
   const Vec3 m0 = length * from.axis, m1 = length * to.axis;
   auto curve = [&](double t) -> Vec3 {

@@ -101,6 +101,8 @@ void OrganizedJoiningFields(V& v, J& j) {
   v("bridge_max_gap_m", j.bridge_max_gap_m, NonNegative{});
   v("bridge_min_gap_m", j.bridge_min_gap_m, NonNegative{});
   v("bridge_piece_m", j.bridge_piece_m, Positive{});
+  v("bridge_straight_max_gap_m", j.bridge_straight_max_gap_m, NonNegative{});
+  v("bridge_straight_offset_m", j.bridge_straight_offset_m, NonNegative{});
 }
 
 template <class V, class P>

@@ -204,6 +204,17 @@ struct OrganizedJoiningParams {
   double bridge_min_gap_m = 0.002;  ///< [m]
   /// Longest straight piece of a bridge: 2 cm pieces of a 6 cm radius arc deviate 0.8 mm.
   double bridge_piece_m = 0.02;  ///< [m]
+  /// A gap longer than bridge_max_gap_m, up to this long, is bridged when the joint is
+  /// straight: each end of the gap lies within bridge_straight_offset_m of the other piece's
+  /// axis line. In full bins the visible gaps inside a chain that no piece covers (a crossing
+  /// tube cut the region) are 5–17 cm long and mostly straight; where the pieces' axes pass
+  /// each other farther apart, the tube may bend in the gap (an S), and a bridge that leaves
+  /// the tube makes its chain impure. 0 disables these bridges.
+  double bridge_straight_max_gap_m = 0;  ///< [m]
+  /// Half a 12.5 mm tube radius: pieces fitted on one straight tube have their axes within
+  /// ~1 mm of its centreline, and a bridge more than half a radius off the tube is no longer
+  /// on it.
+  double bridge_straight_offset_m = 0.00625;  ///< [m]
 
   void Validate() const;
 };

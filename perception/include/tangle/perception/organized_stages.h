@@ -145,11 +145,12 @@ RangeImage JoiningRangeImage(const Cloud& cloud, const OrganizedGrid& grid,
 
 /// Stage 6b: the gap of one joint of a tube, bridged. `from` ends at the joint (its end1) and
 /// `to` starts there (its end0). When the gap |to.end0 - from.end1| is at least
-/// params.bridge_min_gap_m and at most params.bridge_max_gap_m, and both axes point into it,
-/// the gap is filled by the cubic Hermite curve tangent to both axes (tangent length = the
-/// gap), cut into the fewest straight pieces no longer than params.bridge_piece_m. Pieces are
-/// cylinders of the two radii's mean with inlier_count 0 (inferred, not fitted). Otherwise
-/// (or with bridge_max_gap_m = 0) empty.
+/// params.bridge_min_gap_m and at most params.bridge_max_gap_m (or, when each end lies within
+/// params.bridge_straight_offset_m of the other cylinder's axis line, at most
+/// params.bridge_straight_max_gap_m), and both axes point into it, the gap is filled by the cubic
+/// Hermite curve tangent to both axes (tangent length = the gap), cut into the fewest straight
+/// pieces no longer than params.bridge_piece_m. Pieces are cylinders of the two radii's mean with
+/// inlier_count 0 (inferred, not fitted). Otherwise (or with bridge_max_gap_m = 0) empty.
 std::vector<Cylinder> BridgeGap(const Cylinder& from, const Cylinder& to,
                                 const OrganizedJoiningParams& params);
 
