@@ -384,6 +384,7 @@ TEST(OrganizedPipeline, BentTubeIsOneTubeFollowingItsBend) {
 
 TEST(OrganizedBridges, GapsAreFilledAlongTheBendAndOnlyThere) {
   OrganizedJoiningParams params;
+  params.bridge_straight_max_gap_m = 0;  // the bend bridges alone; long straight gaps below
   auto cyl = [](const Vec3& a, const Vec3& b) {
     Cylinder c;
     c.end0 = a;

@@ -209,8 +209,9 @@ struct OrganizedJoiningParams {
   /// axis line. In full bins the visible gaps inside a chain that no piece covers (a crossing
   /// tube cut the region) are 5–17 cm long and mostly straight; where the pieces' axes pass
   /// each other farther apart, the tube may bend in the gap (an S), and a bridge that leaves
-  /// the tube makes its chain impure. 0 disables these bridges.
-  double bridge_straight_max_gap_m = 0;  ///< [m]
+  /// the tube makes its chain impure. 20 cm: the longest joint (max_distance_m above). 0
+  /// disables these bridges.
+  double bridge_straight_max_gap_m = 0.2;  ///< [m]
   /// Half a 12.5 mm tube radius: pieces fitted on one straight tube have their axes within
   /// ~1 mm of its centreline, and a bridge more than half a radius off the tube is no longer
   /// on it.
