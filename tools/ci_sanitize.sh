@@ -43,5 +43,8 @@ echo "sanitize: build took $(( built - start )) s"
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:abort_on_error=0"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 export TANGLE_QUICK_PHYSICS=1
-ctest --test-dir "$build_dir" --output-on-failure -j2 -L "^($labels)\$"
+# TubesIo.PerceiveCommand runs the tangle CLI, which this step does not build (only the
+# three test binaries and the fuzzers); it runs in the main suite.
+ctest --test-dir "$build_dir" --output-on-failure -j2 -L "^($labels)\$" \
+  -E '^TubesIo\.PerceiveCommand$'
 echo "sanitize: tests took $(( $(date +%s) - built )) s; step total $(( $(date +%s) - start )) s"
