@@ -25,17 +25,17 @@ constexpr std::uint64_t kNoiseSeed = 1;  // as `tangle import-leao` and `bench -
 
 // Floors, each a stated margin under what was measured (docs/trees.md): one tree, and 0.03
 // of micro-recall (0.02 as the other floors, plus up to 0.01 between the pooled recall here
-// and the per-scene mean the bench prints). Measured 2026-12-22 with chain and branch joins
-// decided together (branches.joint), pooled:
-// C5 gazebo: micro-recall 0.883, 8 of 15 trees correct.
-constexpr double kC5GazeboMicroRecall = 0.85;
+// and the per-scene mean the bench prints), rounded down. Measured 2026-12-22 (sequential
+// branch joining, the skew cap and the straight bridges of the chain joining), pooled:
+// C5 gazebo: micro-recall 0.879, 8 of 15 trees correct.
+constexpr double kC5GazeboMicroRecall = 0.84;
 constexpr int kC5GazeboTreesCorrect = 7;
-// C5 Zivid: 0.825, 6 of 15 (the Zivid's shadows at 1.4 m leave shorter pieces; see the page).
-constexpr double kC5ZividMicroRecall = 0.79;
+// C5 Zivid: 0.831, 6 of 15 (the Zivid's shadows at 1.4 m leave shorter pieces; see the page).
+constexpr double kC5ZividMicroRecall = 0.80;
 constexpr int kC5ZividTreesCorrect = 5;
-// tree_bin_5 on seeds 101, 202, 303: 0.850, 5 of 15.
-constexpr double kTreeBin5MicroRecall = 0.82;
-constexpr int kTreeBin5TreesCorrect = 4;
+// tree_bin_5 on seeds 101, 202, 303: 0.810, 4 of 15.
+constexpr double kTreeBin5MicroRecall = 0.78;
+constexpr int kTreeBin5TreesCorrect = 3;
 
 struct TreeTotals {
   int trees = 0, trees_correct = 0, false_branches = 0, branch_true = 0, branch_found = 0;

@@ -198,12 +198,12 @@ struct BranchParams {
   double node_snap_m = 0.005;
   /// Chain and branch joins decided together, in one order of one price (joint_joining.h):
   /// an end goes to another end, to a side, or stays free; the 60 cm chain limit holds per
-  /// chain, max_tree_length_m per tree. Off: the chains first, then JoinBranches. On (the
-  /// default), with chain_first_m and no sides from end caps, trees gain (tree_bin_5 seed 1
-  /// micro-recall 0.80 -> 0.88, C5 Zivid 0.81 -> 0.82) while the chain scenes keep the
-  /// sequential answer: paper-bin bench 531 of 550 and Leão A/B the same, no false branch
-  /// (docs/trees.md).
-  bool joint = true;
+  /// chain, max_tree_length_m per tree. Off (the default): the chains first, then
+  /// JoinBranches. On, with chain_first_m and no sides from end caps, the tree family gains
+  /// (micro-recall +0.04 to +0.06) and the paper bin and Leão A/B keep the sequential
+  /// answer, but full bins get false branches (bench seeds 1-3, 30 and 40 tubes: 10 against
+  /// 2) and lose tubes (docs/trees.md).
+  bool joint = false;
   /// [m] (joint only) added to a branch join's price (its gap + the chain joining's angle
   /// weight times the angle by which the end's axis misses the meeting point): a branch
   /// point must be this much cheaper than a chain join for the same end to win it. At 0, ends
