@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <string>
 
@@ -19,11 +18,7 @@ using test::CliResult;
 using test::LineCount;
 using test::RunCli;
 using test::Slurp;
-
-void WriteText(const fs::path& path, const std::string& text) {
-  std::ofstream f(path);
-  f << text;
-}
+using test::WriteText;
 
 // The `correct` column of the only data row of bench_organized.csv.
 double CorrectOfOnlyRow(const fs::path& csv) {
