@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "tangle/perception/organized_stages.h"
+#include "tangle/perception/tube_joining.h"
 
 namespace tangle {
 
@@ -32,11 +33,7 @@ std::vector<Cylinder> BridgeGap(const Cylinder& from, const Cylinder& to,
   }
   // Hermite basis with tangents m0 = m1 = |gap| * axis.
   const Vec3 m0 = length * from.axis, m1 = length * to.axis;
-  auto curve = [&](double t) -> Vec3 {
-    const double t2 = t * t, t3 = t2 * t;
-    return (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
-           (t3 - t2) * m1;
-  };
+  auto curve = [&](double t) { return HermitePoint(a, m0, b, m1, t); };
   // Arc length from a fine polyline, then the fewest pieces no longer than bridge_piece_m.
   constexpr int kSamples = 32;
   double arc = 0;

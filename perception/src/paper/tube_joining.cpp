@@ -112,6 +112,12 @@ bool GapIsCovered(const RangeImage& image, const Vec3& a, const Vec3& b, double 
   return image.AnyNearer(0.5 * (ua + ub), 0.5 * (va + vb), radius_px, std::max(a.z(), b.z()));
 }
 
+Vec3 HermitePoint(const Vec3& a, const Vec3& m0, const Vec3& b, const Vec3& m1, double t) {
+  const double t2 = t * t, t3 = t2 * t;
+  return (2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
+         (t3 - t2) * m1;
+}
+
 std::vector<Vec3> BridgeSamples(const Vec3& a, const Vec3& a_out, const Vec3& b,
                                 const Vec3& b_out) {
   const double length = (b - a).norm();
@@ -121,9 +127,7 @@ std::vector<Vec3> BridgeSamples(const Vec3& a, const Vec3& a_out, const Vec3& b,
   std::vector<Vec3> samples;
   samples.reserve(n);
   for (int k = 1; k <= n; ++k) {
-    const double t = static_cast<double>(k) / (n + 1), t2 = t * t, t3 = t2 * t;
-    samples.push_back((2 * t3 - 3 * t2 + 1) * a + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * b +
-                      (t3 - t2) * m1);
+    samples.push_back(HermitePoint(a, m0, b, m1, static_cast<double>(k) / (n + 1)));
   }
   return samples;
 }

@@ -50,6 +50,9 @@ double AngularDistanceDeg(const Vec3& a, const Vec3& a_out, const Vec3& b, const
 /// than the deeper end point.
 bool GapIsCovered(const RangeImage& image, const Vec3& a, const Vec3& b, double radius_m);
 
+/// The cubic Hermite curve from a (tangent m0) to b (tangent m1) at t in [0, 1].
+Vec3 HermitePoint(const Vec3& a, const Vec3& m0, const Vec3& b, const Vec3& m1, double t);
+
 /// The bridge a join from end point a (outward direction a_out) to b (b_out) implies, as
 /// samples about every 2 mm, ends excluded (at least 2): the cubic Hermite curve from a to b
 /// tangent to a_out at a and to -b_out at b (the curve the organized pipeline fills in).
