@@ -49,7 +49,8 @@ std::vector<ClearBenchRow> RunClearBench(const ClearBenchOptions& o,
     c.gripper = o.gripper;
     c.Validate();
   }
-  for (const auto& motion : o.motions) ParseLiftMotion(motion, "--motions");
+  std::vector<LiftMotion> motions;
+  for (const auto& motion : o.motions) motions.push_back(ParseLiftMotion(motion, "--motions"));
   for (const auto& pipeline : o.pipelines) {
     ClearOptions c;
     c.pipeline = pipeline;
@@ -66,7 +67,7 @@ std::vector<ClearBenchRow> RunClearBench(const ClearBenchOptions& o,
     c.policy = o.policies[job.policy];
     c.pipeline = o.pipelines[job.pipeline];
     c.gripper = o.gripper;
-    c.pick.motion = ParseLiftMotion(o.motions[job.motion], "--motions");
+    c.pick.motion = motions[job.motion];
     results[j] = RunClearing(spec, c);
     const int d = ++done;
     if (progress) {
